@@ -1,0 +1,1 @@
+"""sgd-jax: learning from trajectories via sub-goal discovery, in JAX/MJX."""
