@@ -69,9 +69,7 @@ def make(name: str, config: Any = None, **overrides: Any):
         cfg = make_config(name, **overrides)
     else:
         if not isinstance(config, cfg_cls):
-            raise ValueError(
-                f"config for task {name!r} must be a {cfg_cls.__name__}, got {type(config).__name__}"
-            )
+            raise ValueError(f"config for task {name!r} must be a {cfg_cls.__name__}, got {type(config).__name__}")
         cfg = make_config(name, **{**dataclasses.asdict(config), **overrides})
     return task_cls(cfg)
 

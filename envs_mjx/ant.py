@@ -55,8 +55,8 @@ _ANT_XML = """
     <flag eulerdamp="disable"/>
   </option>
   <custom>
-    <numeric data="0.0 0.0 0.55 1.0 0.0 0.0 0.0 0.0 1.0 0.0 -1.0 0.0 -1.0 0.0 1.0" name="init_qpos"/>
     {custom}
+    <numeric data="0.0 0.0 0.55 1.0 0.0 0.0 0.0 0.0 1.0 0.0 -1.0 0.0 -1.0 0.0 1.0" name="init_qpos"/>
   </custom>
   <default>
     <joint armature="1" damping="1" limited="true"/>
@@ -174,14 +174,14 @@ def build_ant_model(
     wall_condim: int = 1,
     max_contact_points: int = -1,
 ) -> mujoco.MjModel:
-    """Compiles the ant (plus optional walls and a visual target) with the solver options MJX will run."""
+    """Compiles the ant (plus optional walls and a visual target) with the solver options MJX will run.
+
+    MJX reads its `max_contact_points` numeric as `numeric_data[id]` (not through `numeric_adr`), so that numeric
+    must come first in <custom>, before the 15-number `init_qpos`.
+    """
     xml = _ANT_XML.format(
         name=name,
-        custom=(
-            f'<numeric data="{max_contact_points}" name="max_contact_points"/>'
-            if max_contact_points > 0
-            else ""
-        ),
+        custom=(f'<numeric data="{max_contact_points}" name="max_contact_points"/>' if max_contact_points > 0 else ""),
         iterations=iterations,
         ls_iterations=ls_iterations,
         body_contype=_WALL_BIT if walls_xml else 0,
@@ -229,9 +229,7 @@ class AntConfig:
             raise ValueError(f"episode_length must be positive, got {self.episode_length}")
         lo, hi = self.healthy_z_range
         if not lo < hi:
-            raise ValueError(
-                f"healthy_z_range must be (low, high) with low < high, got {self.healthy_z_range}"
-            )
+            raise ValueError(f"healthy_z_range must be (low, high) with low < high, got {self.healthy_z_range}")
         if self.reset_noise_scale < 0:
             raise ValueError(f"reset_noise_scale must be >= 0, got {self.reset_noise_scale}")
         if self.solver_iterations < 1 or self.ls_iterations < 1:
@@ -432,9 +430,7 @@ def merge_wall_boxes(structure) -> list[tuple[int, int, int, int]]:
             while c1 + 1 < cols and is_wall[r][c1 + 1] and not covered[r][c1 + 1]:
                 c1 += 1
             r1 = r
-            while r1 + 1 < rows and all(
-                is_wall[r1 + 1][k] and not covered[r1 + 1][k] for k in range(c, c1 + 1)
-            ):
+            while r1 + 1 < rows and all(is_wall[r1 + 1][k] and not covered[r1 + 1][k] for k in range(c, c1 + 1)):
                 r1 += 1
             for rr in range(r, r1 + 1):
                 for cc in range(c, c1 + 1):
@@ -519,9 +515,7 @@ class AntMazeConfig(AntConfig):
         if self.max_wall_contacts < 0:
             raise ValueError(f"max_wall_contacts must be >= 0, got {self.max_wall_contacts}")
         if self.max_wall_contacts and self.wall_condim == 3:
-            raise ValueError(
-                "max_wall_contacts needs wall_condim=1 (with 3, floor and wall contacts share one group)"
-            )
+            raise ValueError("max_wall_contacts needs wall_condim=1 (with 3, floor and wall contacts share one group)")
         if self.wall_condim not in (1, 3):
             raise ValueError(f"wall_condim must be 1 or 3, got {self.wall_condim}")
 

@@ -55,9 +55,7 @@ class RealResetWrapper(Wrapper):
         if mode not in RESET_MODES:
             raise ValueError(f"reset mode must be one of {RESET_MODES}, got {mode!r}")
         if mode == "pool" and not (0 < pool_refresh <= pool_size):
-            raise ValueError(
-                f"pool mode needs 0 < pool_refresh <= pool_size, got {pool_refresh}, {pool_size}"
-            )
+            raise ValueError(f"pool mode needs 0 < pool_refresh <= pool_size, got {pool_refresh}, {pool_size}")
         self.mode = mode
         self.pool_size = pool_size
         self.pool_refresh = pool_refresh

@@ -1,0 +1,306 @@
+"""The Ant tasks (ant_target, ant_maze): registry, observation, resets, termination, walls, wrappers, MJX vs C."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+import envs_mjx
+from envs_mjx.wrappers import wrap_for_training
+
+TASKS = ["ant_target", "ant_maze"]
+_CACHE: dict[str, dict] = {}
+_JITTED: dict[str, dict] = {}
+BATCH = 4  # every jitted step in this file runs on a batch of 4, so each task compiles its step once
+
+
+def jitted(task: str) -> dict:
+    """The task's env with a jitted `reset(key)` and a jitted vmapped `vstep(states [4], actions [4, 8])`, cached."""
+    if task not in _JITTED:
+        env = envs_mjx.make(task)
+        _JITTED[task] = {"env": env, "reset": jax.jit(env.reset), "vstep": jax.jit(jax.vmap(env.step))}
+    return _JITTED[task]
+
+
+def stack(*states):
+    return jax.tree.map(lambda *x: jp.stack(x), *states)
+
+
+def unstack(states, i):
+    return jax.tree.map(lambda x: x[i], states)
+
+
+def unjitted_rollout(task: str) -> dict:
+    """One env per task, reset and stepped twice with jit disabled (the expensive part; shared by several tests)."""
+    if task not in _CACHE:
+        env = envs_mjx.make(task)
+        actions = [jp.full((8,), 0.3), jp.linspace(-1.0, 1.0, 8)]
+        states = [env.reset(jax.random.PRNGKey(7))]
+        for a in actions:
+            states.append(env.step(states[-1], a))
+        _CACHE[task] = {"env": env, "states": states, "actions": actions}
+    return _CACHE[task]
+
+
+# -- registry and configs -----------------------------------------------------------------------------------------
+def test_registry_lists_tasks_and_rejects_unknown_names():
+    assert {"ant_target", "ant_maze", "ball_maze"} <= set(envs_mjx.list_tasks())
+    with pytest.raises(ValueError, match=r"unknown task 'ant_mace'.*valid tasks: .*ant_maze"):
+        envs_mjx.make("ant_mace")
+    with pytest.raises(ValueError, match="valid tasks"):
+        envs_mjx.default_config("nope")
+
+
+def test_unknown_and_impossible_config_keys_are_named():
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) 'episode_len'.*valid keys: .*episode_length"):
+        envs_mjx.make("ant_maze", episode_len=5)
+    with pytest.raises(ValueError, match="episode_length"):
+        envs_mjx.make("ant_target", episode_length=0)
+    with pytest.raises(ValueError, match="success_radius"):
+        envs_mjx.make("ant_target", success_radius=6.0)
+    with pytest.raises(ValueError, match="wall_collision"):
+        envs_mjx.make("ant_maze", wall_collision="mesh")
+
+
+def test_default_configs_match_the_paper_setup():
+    t, m = envs_mjx.default_config("ant_target"), envs_mjx.default_config("ant_maze")
+    assert (t.episode_length, t.radius, t.arc_degrees, t.success_radius) == (500, 5.0, 45.0, 0.5)
+    assert (m.episode_length, m.cell_size, m.wall_height, m.success_radius) == (1000, 2.0, 1.0, 1.0)
+    with pytest.raises(dataclasses_frozen_error()):
+        t.radius = 3.0  # configs are frozen
+
+
+def dataclasses_frozen_error():
+    import dataclasses
+
+    return dataclasses.FrozenInstanceError
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_sizes_and_timestep(task):
+    env = envs_mjx.make(task)
+    assert env.observation_size == 29  # from jax.eval_shape: no unjitted reset is run
+    assert env.action_size == 8
+    assert math.isclose(float(env.dt), 0.05, rel_tol=1e-6)
+    # the C model carries the solver options MJX runs (brax's mjx settings)
+    assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (1, 4)
+    assert int(env.sys.opt.iterations) == 1 and int(env.sys.opt.ls_iterations) == 4
+
+
+# -- unjitted: observation layout, step contract, jit agreement ---------------------------------------------------
+@pytest.mark.parametrize("task", TASKS)
+def test_observation_layout(task):
+    roll = unjitted_rollout(task)
+    for state in roll["states"]:
+        ps, obs = state.pipeline_state, np.asarray(state.obs)
+        assert obs.shape == (29,) and obs.dtype == np.float32
+        np.testing.assert_allclose(obs[0:2], ps.qpos[0:2], rtol=1e-6)  # torso x, y
+        np.testing.assert_allclose(obs[2:15], ps.qpos[2:], rtol=1e-6)  # brax ant's qpos[2:]
+        np.testing.assert_allclose(obs[15:], ps.qvel, rtol=1e-6)  # brax ant's qvel
+        np.testing.assert_allclose(roll["env"].planar_position(state), ps.qpos[0:2])
+    s0, s1 = roll["states"][0], roll["states"][1]
+    assert float(s0.reward) == 0.0 and float(s1.reward) == 0.0
+    assert set(s0.metrics) == set(s1.metrics)
+    assert {"dense_reward", "reward_progress", "reward_healthy", "reward_ctrl", "success"} <= set(s1.metrics)
+    total = sum(float(s1.metrics[k]) for k in ("reward_progress", "reward_healthy", "reward_ctrl"))
+    assert math.isclose(float(s1.metrics["dense_reward"]), total, rel_tol=1e-5, abs_tol=1e-6)
+
+
+@pytest.mark.jit
+@pytest.mark.parametrize("task", TASKS)
+def test_jitted_and_unjitted_steps_agree(task):
+    roll = unjitted_rollout(task)  # computed unjitted (in an earlier test, or here under disable_jit)
+    fns = jitted(task)
+    s0 = fns["reset"](jax.random.PRNGKey(7))
+    np.testing.assert_allclose(s0.obs, roll["states"][0].obs, rtol=1e-5, atol=1e-6)
+    for i, a in enumerate(roll["actions"]):
+        batch = stack(*[roll["states"][i]] * BATCH)  # the same input state for both
+        s_jit = unstack(fns["vstep"](batch, jp.stack([a] * BATCH)), 0)
+        np.testing.assert_allclose(s_jit.obs, roll["states"][i + 1].obs, rtol=1e-4, atol=1e-4)
+        assert float(s_jit.done) == float(roll["states"][i + 1].done)
+    # the step's output has the reset's structure and dtypes (no recompilation of loops carrying the state)
+    assert jax.tree.structure(s_jit) == jax.tree.structure(s0)
+    assert [(x.dtype, x.shape) for x in jax.tree.leaves(s_jit)] == [(x.dtype, x.shape) for x in jax.tree.leaves(s0)]
+
+
+def test_bad_action_shape_is_a_clear_error():
+    roll = unjitted_rollout("ant_target")
+    with pytest.raises(ValueError, match=r"AntTarget: action must have shape \(8,\), got \(7,\)"):
+        roll["env"].step(roll["states"][0], jp.zeros(7))
+
+
+# -- starts, success, failure terminals (jitted) ------------------------------------------------------------------
+@pytest.mark.jit
+def test_ant_target_starts_on_the_arc_with_random_yaw():
+    env = envs_mjx.make("ant_target")
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 256))
+    xy = np.asarray(env.planar_position(states))
+    np.testing.assert_allclose(np.linalg.norm(xy, axis=1), 5.0, rtol=1e-5)
+    angle = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
+    assert angle.min() >= -22.5 - 1e-3 and angle.max() <= 22.5 + 1e-3
+    assert angle.min() < -18 and angle.max() > 18  # spread over the whole arc
+    q = np.asarray(states.pipeline_state.qpos[:, 3:7])
+    yaw = np.degrees(2 * np.arctan2(q[:, 3], q[:, 0]))
+    yaw = (yaw + 180) % 360 - 180
+    assert yaw.min() < -150 and yaw.max() > 150
+    np.testing.assert_allclose(states.metrics["distance"], 5.0, rtol=1e-5)
+
+
+@pytest.mark.jit
+def test_ant_maze_geometry_and_geodesic_progress():
+    fns = jitted("ant_maze")
+    env = fns["env"]
+    np.testing.assert_allclose(env.goal, [0.0, 4.0])
+    assert env.path_length == pytest.approx(12.0)
+    assert np.linalg.norm(env.goal) == pytest.approx(4.0)  # start at the origin
+    prog = env.geodesic_progress(jp.array([[0.0, 0.0], [4.0, 2.0], [0.0, 4.0], [2.0, -0.5], [4.3, 4.1]]))
+    np.testing.assert_allclose(prog, [0.0, 6.0, 12.0, 2.0, 8.0], atol=1e-5)
+    assert len(env.wall_boxes) == 5  # 5 merged boxes cover the 17 wall cells
+    summary = env.contact_summary()
+    assert summary["floor_pairs"] == 4  # brax's foot-floor pairs
+    assert summary["wall_pairs"] == 13 * summary["wall_geoms"]  # torso + 12 leg capsules against each wall geom
+    s = fns["reset"](jax.random.PRNGKey(1))
+    np.testing.assert_allclose(env.planar_position(s), [0.0, 0.0], atol=1e-6)
+
+
+def _place(env, state, xy=None, z=None, qvel=None):
+    ps = state.pipeline_state
+    qpos = ps.qpos if xy is None else ps.qpos.at[0:2].set(jp.asarray(xy))
+    qpos = qpos if z is None else qpos.at[2].set(z)
+    ps = ps.replace(qpos=qpos, qvel=ps.qvel if qvel is None else qvel)
+    return state.replace(pipeline_state=ps)
+
+
+@pytest.mark.jit
+@pytest.mark.parametrize("task", TASKS)
+def test_success_failure_and_nan_terminals(task):
+    fns = jitted(task)
+    env = fns["env"]
+    s = fns["reset"](jax.random.PRNGKey(3))
+    goal = (0.0, 0.0) if task == "ant_target" else (0.0, 4.0)
+    nan_qvel = s.pipeline_state.qvel.at[0].set(jp.nan)
+    cases = stack(
+        _place(env, s, xy=goal),  # at the goal: success
+        _place(env, s, z=1.6),  # torso far too high: unhealthy
+        _place(env, s, qvel=nan_qvel),  # NaN physics
+        s,  # a normal step
+    )
+    out = fns["vstep"](cases, jp.zeros((BATCH, 8)))
+    np.testing.assert_array_equal(out.reward, [1.0, 0.0, 0.0, 0.0])  # sparse terminal reward
+    np.testing.assert_array_equal(out.done, [1.0, 1.0, 1.0, 0.0])
+    np.testing.assert_array_equal(out.metrics["success"], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(out.metrics["nan"], [0.0, 0.0, 1.0, 0.0])
+    assert np.all(np.isfinite(out.obs)) and np.all(np.isfinite(out.metrics["dense_reward"]))
+
+
+@pytest.mark.jit
+def test_walking_ant_cannot_pass_through_walls():
+    """Pushed into the middle wall (both faces) and two borders (1 g on the torso) under random torques, the torso
+    never enters a wall while it is below the wall tops (an ant high enough to clear a 1 m wall is unhealthy: its
+    episode has ended)."""
+    fns = jitted("ant_maze")
+    env = fns["env"]
+    s = fns["reset"](jax.random.PRNGKey(5))
+    push = float(env.mj_model.body_mass.sum()) * 9.81
+
+    def pushed(state, xy, force):
+        ps = state.pipeline_state
+        xfrc = ps.xfrc_applied.at[env._torso_id, 0:2].set(jp.asarray(force))
+        return _place(env, state.replace(pipeline_state=ps.replace(xfrc_applied=xfrc)), xy=xy)
+
+    state = stack(pushed(s, (1.0, 0.0), (0.0, push)), pushed(s, (4.0, 2.0), (push, 0.0)),
+                  pushed(s, (2.0, 4.0), (0.0, -push)), pushed(s, (0.0, 0.0), (-push, 0.0)))  # fmt: skip
+    key, trace = jax.random.PRNGKey(0), []
+    for _ in range(60):
+        key, k = jax.random.split(key)
+        state = fns["vstep"](state, jax.random.uniform(k, (BATCH, 8), minval=-0.3, maxval=0.3))
+        trace.append(np.asarray(state.pipeline_state.qpos[:, 0:3]))
+    q = np.stack(trace)  # [T, 4, 3]: pushed north into the middle wall, east, north-side south, west border
+    below = q[:, :, 2] <= 1.0
+    torso_r, tol = 0.25, 0.05
+    limits = [  # (env, coordinate, sign, the wall face it is pushed against)
+        (0, 1, +1, 1.0),  # the middle wall's south face, y = 1
+        (1, 0, +1, 5.0),  # the east border's inner face, x = 5
+        (2, 1, -1, 3.0),  # the middle wall's north face, y = 3
+        (3, 0, -1, -1.0),  # the west border's inner face, x = -1
+    ]
+    for e, axis, sign, face in limits:
+        reach = sign * q[below[:, e], e, axis]
+        assert reach.max() <= sign * face - torso_r + tol, f"env {e} entered the wall at {face}"
+        assert reach.max() > sign * face - torso_r - tol, f"env {e} never pressed on the wall at {face}"
+
+
+# -- wrappers -----------------------------------------------------------------------------------------------------
+@pytest.mark.jit
+@pytest.mark.parametrize("mode", ["fresh", "pool"])
+def test_real_resets_draw_new_starts_and_keep_the_final_observation(mode):
+    env = wrap_for_training(envs_mjx.make("ant_target"), episode_length=3, reset_mode=mode, pool_size=32)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
+    step = jax.jit(env.step)
+    starts, prev = [np.asarray(state.obs[:, :2])], state
+    for t in range(9):
+        state = step(prev, jp.zeros((4, 8)))
+        if t % 3 == 2:  # every env's episode ends at steps 3, 6, 9 (time limit)
+            assert np.all(np.asarray(state.done) == 1) and np.all(np.asarray(state.info["truncation"]) == 1)
+            final_xy = np.asarray(state.info["final_obs"][:, :2])
+            # the final observation continues the episode (small motion from the previous step) ...
+            assert np.max(np.abs(final_xy - np.asarray(prev.obs[:, :2]))) < 0.3
+            # ... while obs is already the next episode's start, on the arc
+            np.testing.assert_allclose(np.linalg.norm(state.obs[:, :2], axis=1), 5.0, rtol=1e-5)
+            starts.append(np.asarray(state.obs[:, :2]))
+        else:
+            np.testing.assert_array_equal(state.info["final_obs"], state.obs)
+        prev = state
+    starts = np.stack(starts)  # [episodes, envs, 2]
+    for e in range(4):  # successive episodes of one env start from different states
+        assert len({tuple(np.round(p, 4)) for p in starts[:, e]}) == starts.shape[0]
+    assert np.all(np.asarray(state.info["steps"]) == 3)
+
+
+@pytest.mark.jit
+def test_brax_training_wrappers_run_on_the_tasks():
+    from brax.envs.wrappers import training
+
+    env = training.wrap(envs_mjx.make("ant_target"), episode_length=4)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
+    step = jax.jit(env.step)
+    for _ in range(5):
+        state = step(state, jp.zeros((3, 8)))
+    assert state.obs.shape == (3, 29)
+    assert np.all(np.asarray(state.info["steps"]) == 1)  # brax's auto-reset restarted the counter after step 4
+
+
+# -- MJX against MuJoCo C -----------------------------------------------------------------------------------------
+def _compare(task: str, ls_iterations: int, tmp_path: Path, steps: int = 300) -> dict:
+    out = tmp_path / f"{task}_{ls_iterations}.json"
+    env = dict(os.environ, JAX_ENABLE_X64="1", JAX_PLATFORMS="cpu")
+    script = Path(__file__).with_name("mjx_vs_c.py")
+    subprocess.run([sys.executable, str(script), task, str(ls_iterations), str(steps), str(out)],
+                   check=True, env=env, capture_output=True)  # fmt: skip
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_mjx_matches_mujoco_c_in_float64(task, tmp_path):
+    """One physics step at a time from identical states, 300 steps of random controls (float64, in a subprocess).
+
+    With the line search allowed to converge (50 iterations) the two agree to round-off. At the shipped settings
+    (1 Newton iteration, 4 line-search steps) both stop the line search early at different points; the one-step
+    gap stays below 5e-3 in qpos (m, rad), under a tenth of what the ant moves in one 0.01 s physics step at its
+    usual 0.5-1 m/s, so the physics is the same.
+    """
+    exact = _compare(task, 50, tmp_path)
+    assert exact["dtype"] == "float64" and all(exact["same_options"].values())
+    assert exact["max_qpos_gap"] <= 1e-10 and exact["max_qvel_gap"] <= 1e-8
+    shipped = _compare(task, 4, tmp_path)
+    assert all(shipped["same_options"].values())
+    assert shipped["max_qpos_gap"] <= 5e-3
+    if task == "ant_maze":  # the rollout really pressed the ant against a wall
+        assert exact["min_wall_contact_dist"] is not None and exact["min_wall_contact_dist"] < 0
