@@ -30,8 +30,9 @@ phi sags r (1 - cos(phi / 2)) inside its arc; the chord radius is set so that bo
 nominal band by at most half the sag, and each wall arc gets the fewest chords that keep that deviation within
 `wall_tolerance` (default 0.5 mm, which is about a fifth of the 2.3 mm play the ball has in a channel). The capsule
 radius is half the band's thickness (15 mm for the rim, whose outer face nothing touches). With the defaults the board
-has 62 wall capsules (`BallMaze.num_wall_geoms`). The ball can neither tunnel through a capsule (it moves < 4 mm per
-physics step) nor jump over one (the capsule's axis is at its centre's height: every wall normal is horizontal).
+has 80 wall capsules (`BallMaze.num_wall_geoms`: 8, 12, 16 and 20 for walls 0-3, 24 for the rim). The ball can
+neither tunnel through a capsule (it moves < 4 mm per physics step) nor jump over one (the capsule's axis is at its
+centre's height: every wall normal is horizontal).
 
 Physics: the board is a mocap body (nv = 6: the free ball only) holding the floor (a plane: one sphere-plane contact,
 with friction, so the ball rolls) and the wall capsules (frictionless, condim 1: one solver row each). Only ball-floor
@@ -168,7 +169,8 @@ class BallMazeConfig:
     """Every gate's clear chord (gap between the wall ends) is at least this many ball diameters."""
     wall_tolerance: float = 0.0005
     """Largest radial deviation (m) of a wall's capsule chords from its nominal band; sets the number of capsules
-    per wall arc (0.5 mm: 62 capsules; 1 mm: 48)."""
+    per wall arc (0.5 mm: 80 capsules; 1 mm: 55). Both faces of a channel can move in by this much, and a channel
+    has 2.1-2.3 mm of play around the ball, so at most 1 mm."""
     wall_shape: str = "capsule"
     """Collision shape of the wall chords: "capsule" (closed-form sphere-capsule collision in MJX) or "box" (MJX's
     convex path, far slower; kept for comparison). Both span the chord and the same band thickness."""
@@ -209,8 +211,10 @@ class BallMazeConfig:
             raise ValueError(f"physics_substeps must be >= 1, got {self.physics_substeps}")
         if self.gate_clearance <= 1.0:
             raise ValueError(f"gate_clearance must be > 1 ball diameter, got {self.gate_clearance}")
-        if not 0 < self.wall_tolerance <= 0.002:
-            raise ValueError(f"wall_tolerance must be in (0, 0.002] m, got {self.wall_tolerance}")
+        if not 0 < self.wall_tolerance <= 0.001:
+            raise ValueError(
+                f"wall_tolerance must be in (0, 0.001] m (a channel has 2.1-2.3 mm of play), got {self.wall_tolerance}"
+            )
         if self.wall_shape not in WALL_SHAPES:
             raise ValueError(f"wall_shape must be one of {WALL_SHAPES}, got {self.wall_shape!r}")
         if self.max_wall_contacts < 0:
@@ -468,7 +472,6 @@ class BallMaze(MjxTask):
         sys = mjcf.load_model(self.mj_model)
         # n_frames is what brax reports as dt; `step` runs its own substep loop (the tilt moves inside it).
         super().__init__(sys=sys, backend="mjx", n_frames=config.physics_substeps)
-        self._ball_body = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "ball")
         self._tilt_step = math.radians(config.tilt_step_deg)
         self._max_tilt = math.radians(config.max_tilt_deg)
         self._action_tilt = jp.asarray(ACTION_TILT * self._tilt_step)
