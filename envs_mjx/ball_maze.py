@@ -72,7 +72,8 @@ possible value), 0 in ring 0; `metrics["dense_reward"]` = previous potential - c
 split into `progress_ring` and `progress_angle`. The episode also ends when the ball leaves the board (board-frame
 radius > 0.128 m, or its centre below the board plane or more than 0.05 m above it: `metrics["off_board"]`) or on a
 NaN (`metrics["nan"]`); the time limit (`episode_length`, default 2000 steps, 66.7 s) comes from the training
-wrapper. `info["ring"]` (int32) and `info["ball_xy"]` (float32 [2]) describe the state the step reached.
+wrapper. `info["ring"]` (int32) and `info["ball_xy"]` (float32 [2]) describe the state the step reached; under
+`RealResetWrapper` they restart with a new episode, and `info["final_info"]` keeps the finished episode's values.
 """
 
 from __future__ import annotations

@@ -47,6 +47,8 @@ class RealResetWrapper(Wrapper):
       info["reset_key"]   `[B, 2]` uint32: per-env key for the next start (fresh mode);
       info["final_obs"]   like `obs`: the observation the step really reached (pre-reset) where `done`;
       info["final_metrics"] like `metrics`, likewise;
+      info["final_info"]  the task's own info entries (e.g. ball_maze's "ring") as the step reached them; the
+                          entries themselves restart with the new episode, like `obs`;
       info["pool"], info["pool_key"]: the start pool `[P, ...]` and its key `[2]` (pool mode; not batched).
     """
 
@@ -61,6 +63,10 @@ class RealResetWrapper(Wrapper):
         self.pool_refresh = pool_refresh
         self._unbatched = env.unwrapped
 
+    def _task_info_keys(self, rng: jax.Array) -> list[str]:
+        """The keys of the unwrapped task's own `info` (what its reset returns), found without running it."""
+        return list(jax.eval_shape(self._unbatched.reset, rng[0]).info)
+
     def _draw(self, keys: jax.Array) -> State:
         """Fresh starts of the unwrapped task for keys `[K, 2]` (leaves `[K, ...]`)."""
         return jax.vmap(self._unbatched.reset)(keys)
@@ -73,10 +79,11 @@ class RealResetWrapper(Wrapper):
         info["reset_key"] = keys[:, 1]
         info["final_obs"] = state.obs
         info["final_metrics"] = dict(state.metrics)
+        info["final_info"] = {k: info[k] for k in self._task_info_keys(rng)}
         if self.mode == "pool":
             pool_key, draw_key = jax.random.split(keys[0, 1])
             pool = self._draw(jax.random.split(draw_key, self.pool_size))
-            info["pool"] = {"pipeline_state": pool.pipeline_state, "obs": pool.obs}
+            info["pool"] = {"pipeline_state": pool.pipeline_state, "obs": pool.obs, "info": pool.info}
             info["pool_key"] = pool_key
         return state.replace(info=info)
 
@@ -94,7 +101,7 @@ class RealResetWrapper(Wrapper):
         if self.mode == "fresh":
             keys = jax.vmap(jax.random.split)(info["reset_key"])  # [B, 2, 2]
             fresh = self._draw(keys[:, 0])
-            start_ps, start_obs = fresh.pipeline_state, fresh.obs
+            start_ps, start_obs, start_info = fresh.pipeline_state, fresh.obs, fresh.info
             info["reset_key"] = jp.where(done[:, None], keys[:, 1], info["reset_key"])
         else:
             pool_key = pool_info["pool_key"]
@@ -103,16 +110,20 @@ class RealResetWrapper(Wrapper):
             idx = jax.random.randint(pick_key, done.shape, 0, self.pool_size)
             start_ps = jax.tree.map(lambda p: p[idx], pool["pipeline_state"])
             start_obs = pool["obs"][idx]
+            start_info = jax.tree.map(lambda p: p[idx], pool["info"])
             new = self._draw(jax.random.split(refresh_key, self.pool_refresh))
             slots = jax.random.choice(slot_key, self.pool_size, (self.pool_refresh,), replace=False)
             info["pool"] = jax.tree.map(
                 lambda p, n: p.at[slots].set(n),
                 pool,
-                {"pipeline_state": new.pipeline_state, "obs": new.obs},
+                {"pipeline_state": new.pipeline_state, "obs": new.obs, "info": new.info},
             )
             info["pool_key"] = next_key
         pipeline_state = _where_done(done, start_ps, state.pipeline_state)
         obs = _where_done(done, start_obs, state.obs)
+        info["final_info"] = {k: info[k] for k in start_info}
+        for k, v in start_info.items():  # the task's own info (e.g. ball_maze's ring) restarts with the episode
+            info[k] = _where_done(done, v, info[k])
         return state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 

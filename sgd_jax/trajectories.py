@@ -463,9 +463,7 @@ def _pad_value(dtype: np.dtype) -> Any:
     return 0
 
 
-def padded(
-    tset: TrajectorySet, *, fields: Iterable[str] | None = None, max_len: int | None = None
-) -> PaddedBatch:
+def padded(tset: TrajectorySet, *, fields: Iterable[str] | None = None, max_len: int | None = None) -> PaddedBatch:
     """Pads every trajectory of ``tset`` to ``max_len`` steps.
 
     Args:
@@ -514,12 +512,8 @@ def summary(tset: TrajectorySet) -> dict[str, Any]:
         "length_mean": float(lengths.mean()),
         "length_min": int(lengths.min()),
         "length_max": int(lengths.max()),
-        "success_rate": None
-        if tset.success is None
-        else float(np.mean(np.asarray(tset.success, dtype=bool))),
-        "return_mean": None
-        if tset.returns is None
-        else float(np.mean(np.asarray(tset.returns, dtype=float))),
+        "success_rate": None if tset.success is None else float(np.mean(np.asarray(tset.success, dtype=bool))),
+        "return_mean": None if tset.returns is None else float(np.mean(np.asarray(tset.returns, dtype=float))),
         "has_actions": tset.has_actions,
         "generator_kind": tset.generator.get("kind") if isinstance(tset.generator, dict) else None,
         "fields": tset.field_specs,
@@ -561,9 +555,7 @@ def _validate(tset: TrajectorySet, w: _Where, *, min_length: int, require: Itera
     fields = tset.fields
     for name in REQUIRED_FIELDS:
         if name not in fields:
-            raise w.error(
-                f"{name}.npy", f"missing required field '{name}' (every set has 'obs' and 'action')"
-            )
+            raise w.error(f"{name}.npy", f"missing required field '{name}' (every set has 'obs' and 'action')")
     total = int(lengths.sum())
     for name, arr in fields.items():
         _check_field(name, arr, total, w)
@@ -624,9 +616,7 @@ def _check_meta_values(tset: TrajectorySet, w: _Where, n: int) -> None:
         if not isinstance(tset.returns, tuple):
             raise w.error(META_FILE, f"'returns' must be a list of N numbers or null, got {tset.returns!r}")
         if len(tset.returns) != n:
-            raise w.error(
-                META_FILE, f"'returns' has {len(tset.returns)} entries, but the set has {n} trajectories"
-            )
+            raise w.error(META_FILE, f"'returns' has {len(tset.returns)} entries, but the set has {n} trajectories")
         for i, r in enumerate(tset.returns):
             if not isinstance(r, float) or not np.isfinite(r):
                 raise w.error(META_FILE, f"'returns'[{i}] must be a finite number, got {r!r}")
@@ -634,9 +624,7 @@ def _check_meta_values(tset: TrajectorySet, w: _Where, n: int) -> None:
         if not isinstance(tset.success, tuple):
             raise w.error(META_FILE, f"'success' must be a list of N booleans or null, got {tset.success!r}")
         if len(tset.success) != n:
-            raise w.error(
-                META_FILE, f"'success' has {len(tset.success)} entries, but the set has {n} trajectories"
-            )
+            raise w.error(META_FILE, f"'success' has {len(tset.success)} entries, but the set has {n} trajectories")
         for i, s in enumerate(tset.success):
             if not isinstance(s, bool):
                 raise w.error(META_FILE, f"'success'[{i}] must be a boolean, got {s!r}")
@@ -645,22 +633,17 @@ def _check_meta_values(tset: TrajectorySet, w: _Where, n: int) -> None:
 def _check_field(name: Any, arr: Any, total: int, w: _Where) -> None:
     file = f"{name}.npy"
     if not isinstance(name, str) or not _FIELD_NAME_RE.match(name) or name == "lengths":
-        raise w.error(
-            file, f"invalid field name {name!r} (must match [A-Za-z_][A-Za-z0-9_]* and not be 'lengths')"
-        )
+        raise w.error(file, f"invalid field name {name!r} (must match [A-Za-z_][A-Za-z0-9_]* and not be 'lengths')")
     if not isinstance(arr, np.ndarray):
         raise w.error(file, f"field '{name}' must be a numpy array, got {type(arr).__name__}")
     if arr.dtype.name not in DTYPES:
-        raise w.error(
-            file, f"unknown dtype {arr.dtype} for field '{name}' (allowed: {', '.join(sorted(DTYPES))})"
-        )
+        raise w.error(file, f"unknown dtype {arr.dtype} for field '{name}' (allowed: {', '.join(sorted(DTYPES))})")
     if arr.ndim == 0:
         raise w.error(file, f"field '{name}' is 0-d; fields are [sum T, *per_step_shape]")
     if arr.shape[0] != total:
         raise w.error(
             file,
-            f"leading dimension {arr.shape[0]} of field '{name}' != sum(lengths) = {total} "
-            "(mismatched length)",
+            f"leading dimension {arr.shape[0]} of field '{name}' != sum(lengths) = {total} (mismatched length)",
         )
     known = _KNOWN_FIELDS.get(name)
     if known is not None:
@@ -673,17 +656,14 @@ def _check_field(name: Any, arr: Any, total: int, w: _Where) -> None:
                 f"field '{name}' must have per-step shape {list(shape)}, got shape {list(arr.shape[1:])}",
             )
     if name == "obs" and (arr.ndim < 2 or int(np.prod(arr.shape[1:], dtype=np.int64)) == 0):
-        raise w.error(
-            file, f"'obs' must have a non-empty per-step shape [obs_dim, ...], got shape {list(arr.shape)}"
-        )
+        raise w.error(file, f"'obs' must have a non-empty per-step shape [obs_dim, ...], got shape {list(arr.shape)}")
 
 
 def _check_obs_spec(obs_spec: dict[str, Any], obs: np.ndarray, w: _Where) -> None:
     if "shape" in obs_spec and obs_spec["shape"] != list(obs.shape[1:]):
         raise w.error(
             META_FILE,
-            f"obs_spec shape {obs_spec['shape']} does not match obs.npy's per-step shape "
-            f"{list(obs.shape[1:])}",
+            f"obs_spec shape {obs_spec['shape']} does not match obs.npy's per-step shape {list(obs.shape[1:])}",
         )
     if "dtype" in obs_spec and obs_spec["dtype"] != obs.dtype.name:
         raise w.error(
@@ -754,9 +734,7 @@ def _read_meta(w: _Where) -> dict[str, Any]:
         if not _FIELD_NAME_RE.match(name) or name == "lengths":
             raise w.error(META_FILE, f"invalid field name {name!r} in 'fields'")
         if not isinstance(spec, dict) or set(spec) != {"dtype", "shape"}:
-            raise w.error(
-                META_FILE, f"fields[{name!r}] must be {{'dtype': str, 'shape': [int, ...]}}, got {spec!r}"
-            )
+            raise w.error(META_FILE, f"fields[{name!r}] must be {{'dtype': str, 'shape': [int, ...]}}, got {spec!r}")
         if not isinstance(spec["dtype"], str) or spec["dtype"] not in DTYPES:
             raise w.error(
                 META_FILE,
@@ -766,9 +744,7 @@ def _read_meta(w: _Where) -> dict[str, Any]:
         if not isinstance(shape, list) or not all(
             isinstance(d, int) and not isinstance(d, bool) and d >= 0 for d in shape
         ):
-            raise w.error(
-                META_FILE, f"fields[{name!r}]['shape'] must be a list of non-negative ints, got {shape!r}"
-            )
+            raise w.error(META_FILE, f"fields[{name!r}]['shape'] must be a list of non-negative ints, got {shape!r}")
     return meta
 
 
@@ -785,21 +761,16 @@ def _load_array(path: Path, *, mmap: bool) -> np.ndarray:
                 shape = dtype = None
             data_start = f.tell()
     except (ValueError, OSError, EOFError) as exc:
-        raise TrajectoryFormatError(
-            path, f"not a readable .npy file (bad or truncated header): {exc}"
-        ) from None
+        raise TrajectoryFormatError(path, f"not a readable .npy file (bad or truncated header): {exc}") from None
     if dtype is not None:
         if dtype.hasobject:
-            raise TrajectoryFormatError(
-                path, f"object (pickled) array of dtype {dtype}; only plain arrays allowed"
-            )
+            raise TrajectoryFormatError(path, f"object (pickled) array of dtype {dtype}; only plain arrays allowed")
         need = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
         have = path.stat().st_size - data_start
         if have < need:
             raise TrajectoryFormatError(
                 path,
-                f"truncated array: header says shape {list(shape)} {dtype.name} ({need} data bytes), "
-                f"file has {have}",
+                f"truncated array: header says shape {list(shape)} {dtype.name} ({need} data bytes), file has {have}",
             )
     try:
         arr = np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
@@ -837,9 +808,7 @@ def load(
     if not root.exists():
         raise TrajectoryFormatError(root, "no such directory (expected a trajectory-set directory)")
     if not root.is_dir():
-        raise TrajectoryFormatError(
-            root, "not a directory (a trajectory set is a directory holding meta.json)"
-        )
+        raise TrajectoryFormatError(root, "not a directory (a trajectory set is a directory holding meta.json)")
     w = _Where(root)
     meta = _read_meta(w)
     if not (root / LENGTHS_FILE).is_file():
@@ -854,9 +823,7 @@ def load(
     specs: dict[str, dict[str, Any]] = meta["fields"]
     for name in (*REQUIRED_FIELDS, *require):
         if name not in specs:
-            raise w.error(
-                f"{name}.npy", f"missing required field '{name}' (not listed in meta.json's 'fields')"
-            )
+            raise w.error(f"{name}.npy", f"missing required field '{name}' (not listed in meta.json's 'fields')")
     for name in specs:
         if not (root / f"{name}.npy").is_file():
             raise w.error(f"{name}.npy", f"missing file for field '{name}' listed in meta.json")
@@ -868,9 +835,7 @@ def load(
         file = root / f"{name}.npy"
         arr = _load_array(file, mmap=mmap)
         if arr.dtype.name != spec["dtype"]:
-            raise TrajectoryFormatError(
-                file, f"dtype {arr.dtype.name} does not match meta.json's {spec['dtype']}"
-            )
+            raise TrajectoryFormatError(file, f"dtype {arr.dtype.name} does not match meta.json's {spec['dtype']}")
         if arr.ndim == 0 or list(arr.shape[1:]) != spec["shape"]:
             raise TrajectoryFormatError(
                 file, f"shape {list(arr.shape)} does not match meta.json's per-step shape {spec['shape']}"
@@ -934,9 +899,7 @@ def _meta_dict(tset: TrajectorySet) -> dict[str, Any]:
 def _write_set(tset: TrajectorySet, directory: Path) -> None:
     for name, arr in tset.fields.items():
         _write_file(directory / f"{name}.npy", lambda f, a=arr: np.save(f, a, allow_pickle=False))
-    _write_file(
-        directory / LENGTHS_FILE, lambda f: np.save(f, np.asarray(tset.lengths, np.int64), allow_pickle=False)
-    )
+    _write_file(directory / LENGTHS_FILE, lambda f: np.save(f, np.asarray(tset.lengths, np.int64), allow_pickle=False))
     text = json.dumps(_meta_dict(tset), indent=2, allow_nan=False) + "\n"
     _write_file(directory / META_FILE, lambda f: f.write(text.encode("utf-8")))
     _fsync_dir(directory)
@@ -945,13 +908,9 @@ def _write_set(tset: TrajectorySet, directory: Path) -> None:
 def _check_replaceable(target: Path) -> None:
     """overwrite=True only ever deletes a previous trajectory set (or an empty directory)."""
     if target.is_symlink() or not target.is_dir():
-        raise FileExistsError(
-            f"{target}: exists and is a symlink or not a directory; refusing to overwrite it"
-        )
+        raise FileExistsError(f"{target}: exists and is a symlink or not a directory; refusing to overwrite it")
     if not (target / META_FILE).is_file() and any(target.iterdir()):
-        raise FileExistsError(
-            f"{target}: exists and is not a trajectory set (no meta.json); refusing to overwrite it"
-        )
+        raise FileExistsError(f"{target}: exists and is not a trajectory set (no meta.json); refusing to overwrite it")
 
 
 def save(tset: TrajectorySet, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
@@ -1048,9 +1007,7 @@ def import_state_folder(
     src = Path(src_dir).absolute()
     if not src.is_dir():
         raise TrajectoryFormatError(src, "no such directory to import from")
-    if action_dim is not None and (
-        isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 1
-    ):
+    if action_dim is not None and (isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 1):
         raise ValueError(f"action_dim must be a positive int or None, got {action_dim!r}")
     files = sorted(
         (p for p in src.glob(pattern) if p.is_file()),
@@ -1063,9 +1020,7 @@ def import_state_folder(
     for path in files:
         arr = _load_array(path, mmap=False)
         if arr.ndim != 2:
-            raise TrajectoryFormatError(
-                path, f"expected a 2-D state array [T, obs_dim], got shape {list(arr.shape)}"
-            )
+            raise TrajectoryFormatError(path, f"expected a 2-D state array [T, obs_dim], got shape {list(arr.shape)}")
         if arr.dtype.kind not in "iuf":
             raise TrajectoryFormatError(path, f"expected a numeric state array, got dtype {arr.dtype}")
         if arr.shape[0] == 0 or arr.shape[1] == 0:
@@ -1075,8 +1030,7 @@ def import_state_folder(
         elif arr.shape[1] != trajectories[0]["obs"].shape[1]:
             raise TrajectoryFormatError(
                 path,
-                f"mismatched obs_dim {arr.shape[1]}: {first.name} has obs_dim "
-                f"{trajectories[0]['obs'].shape[1]}",
+                f"mismatched obs_dim {arr.shape[1]}: {first.name} has obs_dim {trajectories[0]['obs'].shape[1]}",
             )
         with np.errstate(over="ignore"):  # overflow to inf is reported just below
             states = arr.astype(np.float32)
@@ -1114,16 +1068,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m sgd_jax.trajectories", description="Import and inspect sgd-jax trajectory sets."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    p_import = sub.add_parser(
-        "import", help="import a folder of per-trajectory state .npy files (no actions)"
-    )
+    p_import = sub.add_parser("import", help="import a folder of per-trajectory state .npy files (no actions)")
     p_import.add_argument("src", help="folder of [T_i, obs_dim] .npy state arrays")
     p_import.add_argument("dst", help="trajectory-set directory to write")
     p_import.add_argument("--task", required=True, help="task name to record")
     p_import.add_argument("--pattern", default="*.npy", help="glob pattern inside SRC (default: *.npy)")
-    p_import.add_argument(
-        "--action-dim", type=int, default=None, help="the task's action width, recorded only"
-    )
+    p_import.add_argument("--action-dim", type=int, default=None, help="the task's action width, recorded only")
     p_import.add_argument("--overwrite", action="store_true", help="replace an existing set at DST")
     p_info = sub.add_parser("info", help="validate a set and print its summary as JSON")
     p_info.add_argument("dir", help="trajectory-set directory")

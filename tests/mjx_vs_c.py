@@ -1,7 +1,8 @@
 """Compares MJX with MuJoCo C one physics step at a time, in float64 (run as a script, with JAX_ENABLE_X64=1).
 
-`python tests/mjx_vs_c.py TASK LS_ITERATIONS STEPS OUT.json` rolls the task's model forward with MJX under random
-controls; before every step it copies the MJX state (qpos, qvel, ctrl, time, qacc_warmstart) into a C `MjData`,
+`python tests/mjx_vs_c.py TASK LS_ITERATIONS[,LS_ITERATIONS...] STEPS OUT.json` rolls the task's model forward
+with MJX under random controls; before every step it copies the MJX state (qpos, qvel, ctrl, time,
+qacc_warmstart) into a C `MjData`,
 runs `mujoco.mj_step` and `mjx.step` from that identical state, and records the largest one-step gaps. The C model
 is the env's own `mj_model`, whose solver options are the ones MJX runs (the test checks that too).
 """
@@ -16,8 +17,7 @@ import numpy as np
 from mujoco import mjx
 
 
-def main(task: str, ls_iterations: int, steps: int, out: str) -> None:
-    assert jax.config.jax_enable_x64, "run with JAX_ENABLE_X64=1"
+def compare(task: str, ls_iterations: int, steps: int) -> dict:
     import envs_mjx
 
     env = envs_mjx.make(task, ls_iterations=ls_iterations)
@@ -70,9 +70,15 @@ def main(task: str, ls_iterations: int, steps: int, out: str) -> None:
         "median_qpos_gap": float(np.median(gaps_q)),
         "min_wall_contact_dist": None if not np.isfinite(min_wall_dist) else min_wall_dist,
     }
+    return result
+
+
+def main(task: str, ls_iterations: str, steps: int, out: str) -> None:
+    assert jax.config.jax_enable_x64, "run with JAX_ENABLE_X64=1"
+    results = {ls: compare(task, int(ls), steps) for ls in ls_iterations.split(",")}
     with open(out, "w") as f:
-        json.dump(result, f, indent=2)
+        json.dump(results, f, indent=2)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4])
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4])

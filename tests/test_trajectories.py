@@ -35,11 +35,7 @@ def make_trajs(lengths: tuple[int, ...] = LENGTHS, *, discrete: bool = False, se
     rng = np.random.default_rng(seed)
     out = []
     for i, t in enumerate(lengths):
-        action = (
-            rng.integers(0, 5, size=t).astype(np.int32)
-            if discrete
-            else rng.normal(size=(t, 2)).astype(np.float32)
-        )
+        action = rng.integers(0, 5, size=t).astype(np.int32) if discrete else rng.normal(size=(t, 2)).astype(np.float32)
         out.append(
             {
                 "obs": rng.normal(size=(t, 4)).astype(np.float32),
@@ -251,9 +247,7 @@ def test_from_list_casts_and_normalises() -> None:
     assert tset.task_config == {"k": 0.5, "t": [1, 2]}  # what a JSON round trip gives back
     assert tset.returns == (1.0, 2.0) and tset.success == (True, False)
     assert all(type(s) is bool for s in tset.success)
-    discrete = TrajectorySet.from_list(
-        [{"obs": np.ones((2, 3)), "action": np.array([1, 2], np.int64)}], task="t"
-    )
+    discrete = TrajectorySet.from_list([{"obs": np.ones((2, 3)), "action": np.array([1, 2], np.int64)}], task="t")
     assert discrete.fields["action"].dtype == np.int32
 
 

@@ -52,10 +52,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sgd_jax.experts", description="Generate expert trajectories.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_mpc(sub)
+    from sgd_jax.experts import rl
+
+    rl.add_cli(sub)
     args = parser.parse_args(argv)
     try:
         if args.command == "mpc":
             return _run_mpc(args)
+        if args.command in ("train", "rollout"):
+            return rl.run_cli(args)
     except (ValueError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -1,0 +1,235 @@
+"""Throughput of sub-goal learning (sgd_jax.subgoals): the authors' 100k-iteration schedule, relabelling included.
+
+The authors' PyTorch code needs ~0.11 s per iteration on an H100 (batches of 10 trajectories, a Python loop over
+pairs), so its 100k-iteration schedule takes ~3 hours. This script runs the same amount of learning with the
+sub-goal learner (the :class:`sgd_jax.loop.Learner` of :func:`sgd_jax.subgoals.make_learner`) and times it.
+
+Cases:
+
+``state``
+    An Ant-like set (:func:`sgd_jax.synthetic.ant_like`: 400 trajectories of 200-1000 steps, obs dim 29, n_g = 15),
+    the paper preset (batch 10, Adam 1e-4 + L2 5e-4, relabel at 8k then every 4k, 23 rounds, 4k on the final labels:
+    100k iterations) with ``epsilon = 0``, so it never stops early: all 100k iterations and 23 DTW relabellings run.
+``pixels``
+    84x84x3 frames (:func:`sgd_jax.synthetic.pixel_like`: 40 trajectories of 100-200 frames, n_g = 4) through the
+    conv net, a shorter schedule (no time goal; the per-iteration time is reported and extrapolated to 100k).
+
+Two ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / ``chunk`` / ``on_chunk`` /
+``should_stop`` directly (what the device does, no disk), ``loop`` runs :func:`sgd_jax.loop.run` in a temporary run
+directory (metrics, TensorBoard, an orbax checkpoint after every chunk: what ``python -m sgd_jax.subgoals`` does).
+Every time is wall-clock, with the device synchronised; ``total_s`` includes compilation (reported apart too).
+
+Writes a JSON (``--out``, default ``benchmarks/results/subgoal_throughput_<backend>.json``) with the device name,
+and prints a summary to stderr::
+
+    python benchmarks/subgoal_throughput.py                                   # state + pixels, compute mode
+    python benchmarks/subgoal_throughput.py --case state --mode compute loop  # both modes
+    python benchmarks/subgoal_throughput.py --small                           # a CPU-sized smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from sgd_jax import subgoals, synthetic
+
+AUTHORS_S_PER_ITERATION = 0.11  # REFERENCE.md: the authors' PyTorch code on one H100
+
+
+def log(*args: Any) -> None:
+    print(*args, file=sys.stderr, flush=True)
+
+
+def drive(learner: Any, seed: int) -> dict[str, Any]:
+    """Runs ``learner`` to its stop with the loop's call sequence, no disk; times every chunk and relabelling."""
+    t0 = time.perf_counter()
+    state = jax.block_until_ready(learner.init(jax.random.PRNGKey(seed)))
+    init_s = time.perf_counter() - t0
+    chunks, relabels = [], []
+    while True:
+        t = time.perf_counter()
+        state, metrics = learner.chunk(state)
+        metrics = jax.device_get(metrics)  # synchronises, as the loop does
+        chunks.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        state, extra = learner.on_chunk(state, metrics)
+        if extra:
+            jax.block_until_ready(state)
+            relabels.append(time.perf_counter() - t)
+        if learner.should_stop(state, {}):
+            break
+    total_s = time.perf_counter() - t0
+    return {"state": state, "init_s": init_s, "chunks_s": chunks, "relabels_s": relabels, "total_s": total_s}
+
+
+def run_loop(learner: Any, seed: int, total: int) -> dict[str, Any]:
+    """Runs ``learner`` through :func:`sgd_jax.loop.run` in a temporary directory (checkpoint after every chunk)."""
+    from sgd_jax import loop
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        result = loop.run(
+            learner, run_dir=Path(tmp) / "run", total_units=total, config={"benchmark": True}, seed=seed, progress=False
+        )
+        jax.block_until_ready(result.state)
+        total_s = time.perf_counter() - t0
+        lines = loop.read_metrics(Path(tmp) / "run")
+    return {
+        "state": result.state,
+        "total_s": total_s,
+        "chunks": result.chunks,
+        "first_chunk_s": lines[0]["wall_time"] if lines else None,
+    }
+
+
+def summarise(
+    case: str, mode: str, cfg: subgoals.SubgoalConfig, data: subgoals.SubgoalData, out: dict[str, Any]
+) -> dict[str, Any]:
+    state = out.pop("state")
+    iterations = int(state.step)
+    row: dict[str, Any] = {
+        "case": case,
+        "mode": mode,
+        "iterations": iterations,
+        "rounds": int(state.rounds),
+        "n_trajectories": int(data.obs.shape[0]),
+        "t_max": int(data.obs.shape[1]),
+        "obs_shape": list(data.obs.shape[2:]),
+        "states": int(np.asarray(data.mask).sum()),
+        "batch_size": cfg.batch_size,
+        "iterations_per_chunk": cfg.iterations_per_chunk,
+        "scan_unroll": cfg.scan_unroll,
+        "n_goals": cfg.n_goals,
+        "total_s": out["total_s"],
+    }
+    if mode == "compute":
+        chunks, relabels = out["chunks_s"], out["relabels_s"]
+        steady = statistics.median(chunks[1:]) if len(chunks) > 1 else chunks[0]
+        relabel_steady = statistics.median(relabels[1:]) if len(relabels) > 1 else (relabels or [0.0])[0]
+        row.update(
+            {
+                "init_s": out["init_s"],
+                "first_chunk_s": chunks[0],
+                "first_relabel_s": relabels[0] if relabels else None,
+                "compile_s_estimate": chunks[0] - steady + ((relabels[0] - relabel_steady) if relabels else 0.0),
+                "chunk_s_median": steady,
+                "relabel_s_median": relabel_steady if relabels else None,
+                "relabel_s_total": float(sum(relabels)),
+                "ms_per_iteration_steady": 1e3 * steady / cfg.iterations_per_chunk,
+                "iterations_per_s_steady": cfg.iterations_per_chunk / steady,
+            }
+        )
+        row["projected_100k_s"] = (
+            row["ms_per_iteration_steady"] * 100
+            + row["compile_s_estimate"]
+            + (relabel_steady * 23 if relabels else 0.0)
+        )
+    else:
+        row.update({"chunks": out["chunks"], "first_chunk_s": out["first_chunk_s"]})
+    row["speedup_vs_authors"] = AUTHORS_S_PER_ITERATION * iterations / out["total_s"]
+    return row
+
+
+def make_case(args: argparse.Namespace, case: str) -> tuple[subgoals.SubgoalConfig, subgoals.SubgoalData]:
+    if case == "state":
+        if args.small:
+            tset = synthetic.ant_like(40, min_length=50, max_length=120, obs_dim=29, seed=args.seed)
+            sched = {"first_relabel": 400, "relabel_every": 200, "final_iterations": 200, "iterations_per_chunk": 200}
+        else:
+            tset = synthetic.ant_like(
+                args.n, min_length=args.min_len, max_length=args.max_len, obs_dim=29, seed=args.seed
+            )
+            sched = {"iterations_per_chunk": args.chunk}
+        cfg = subgoals.SubgoalConfig.preset(
+            "paper", n_goals=15, epsilon=0.0, batch_size=args.batch_size, scan_unroll=args.unroll, **sched
+        )
+        if args.batch_size != 10:  # the same trajectories seen in fewer, larger batches: scale the schedule
+            names = ("first_relabel", "relabel_every", "final_iterations")
+            sched = {name: max(1, getattr(cfg, name) * 10 // args.batch_size) for name in names}
+            chunk = math.gcd(*sched.values())
+            cfg = dataclasses.replace(cfg, **sched, iterations_per_chunk=chunk if args.chunk % chunk else args.chunk)
+    else:
+        n, lo, hi, it = (10, 20, 30, 20) if args.small else (40, 100, 200, 500)
+        tset = synthetic.pixel_like(n, min_length=lo, max_length=hi, n_regions=4, seed=args.seed)
+        cfg = subgoals.SubgoalConfig.preset(
+            "paper",
+            n_goals=4,
+            epsilon=0.0,
+            first_relabel=2 * it,
+            relabel_every=it,
+            final_iterations=it,
+            max_rounds=2,
+            iterations_per_chunk=it,
+            eval_batch=4,
+            scan_unroll=args.unroll,
+        )
+    return cfg, subgoals.prepare_data(tset, cfg)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--case", nargs="+", choices=("state", "pixels"), default=["state", "pixels"])
+    p.add_argument("--mode", nargs="+", choices=("compute", "loop"), default=["compute"])
+    p.add_argument("--n", type=int, default=400, help="state case: trajectories")
+    p.add_argument("--min-len", type=int, default=200, help="state case: shortest trajectory")
+    p.add_argument("--max-len", type=int, default=1000, help="state case: longest trajectory")
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=10,
+        help="state case: trajectories per iteration (the "
+        "schedule is divided by batch_size / 10: the same number of trajectories seen)",
+    )
+    p.add_argument("--chunk", type=int, default=4000, help="state case: iterations per chunk (divides 4000)")
+    p.add_argument("--unroll", type=int, default=1, help="the chunk scan's unroll")
+    p.add_argument("--small", action="store_true", help="CPU-sized: 40 short trajectories, a 4.6k-iteration schedule")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--out", default=None, help="JSON path (default benchmarks/results/subgoal_throughput_<backend>[_small].json)"
+    )
+    args = p.parse_args()
+    backend = jax.default_backend()
+    device = jax.devices()[0]
+    log(f"backend {backend}, device {device.device_kind}, jax {jax.__version__}")
+    rows = []
+    for case in args.case:
+        cfg, data = make_case(args, case)
+        for mode in args.mode:
+            learner = subgoals.make_learner(data, cfg)  # fresh jit caches: every mode pays its own compile
+            out = drive(learner, args.seed) if mode == "compute" else run_loop(learner, args.seed, cfg.max_iterations)
+            row = summarise(case, mode, cfg, data, out)
+            rows.append(row)
+            log(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}))
+    result = {
+        "benchmark": "subgoal_throughput",
+        "backend": backend,
+        "device": device.device_kind,
+        "device_count": jax.device_count(),
+        "jax": jax.__version__,
+        "python": platform.python_version(),
+        "argv": sys.argv[1:],
+        "authors_s_per_iteration": AUTHORS_S_PER_ITERATION,
+        "rows": rows,
+    }
+    default = f"subgoal_throughput_{backend}{'_small' if args.small else ''}.json"
+    path = Path(args.out) if args.out else Path(__file__).resolve().parent / "results" / default
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    log(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,414 @@
+"""The one host-side training loop of sgd-jax, generic over the learner (A2C, the sub-goal classifier, ...).
+
+A learner is a pure, jitted `chunk(state) -> (state, metrics)` plus an `init(key) -> state`; `run` owns everything
+impure around it: the run directory, logs, TensorBoard, checkpoints, evaluation, progress and resumption.
+
+Run directory::
+
+    config.json        the run's config; `resume=True` refuses a different one (naming the differing keys)
+    metrics.jsonl      one JSON object per chunk: chunk, units (e.g. env_steps), wall_time, units_per_s, metrics
+    tb/                TensorBoard events (tensorboardX), every numeric metric at step = units
+    checkpoints/<units>/   orbax checkpoints: the last `keep_checkpoints`, plus the best by `best_metric`
+
+A resumed run continues exactly where the last checkpoint left it: the state is restored bit for bit,
+metrics.jsonl is cut back to that checkpoint's chunk (lines a killed run wrote after it are dropped, then
+recomputed) and TensorBoard purges the events past it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from sgd_jax.checkpoint import Checkpointer
+
+#: Metrics shown on the progress line when a learner reports them.
+PROGRESS_KEYS = ("success_rate", "return", "dense_return", "eval/success_rate", "loss", "labels_changed")
+_NOT_COMPARED = ("wall_time", "units_per_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class Learner:
+    """What `run` trains: pure jitted functions plus optional host-side hooks."""
+
+    name: str
+    init: Callable[[jax.Array], Any]
+    """key -> state (a flax.struct dataclass pytree)."""
+    chunk: Callable[[Any], tuple[Any, dict]]
+    """Jitted pure: state -> (state, metrics: dict of arrays)."""
+    units_per_chunk: int
+    """How many units one chunk advances (env steps, SGD iterations)."""
+    unit_name: str = "env_steps"
+    host_metrics: Callable[[Any, dict], dict] | None = None
+    """Host-side: (state, chunk metrics as numpy) -> JSON-able metrics (default: the mean of every array)."""
+    on_chunk: Callable[[Any, dict], tuple[Any, dict]] | None = None
+    """Host-side hook after each chunk: (state, metrics) -> (possibly new state, extra metrics)."""
+    should_stop: Callable[[Any, dict], bool] | None = None
+    """Host-side early stop: (state, this chunk's metrics line) -> stop now (e.g. sub-goal labels converged)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunResult:
+    """What `run` returns."""
+
+    state: Any
+    """The final state (on device)."""
+    units: int
+    chunks: int
+    metrics: dict
+    """The last metrics line."""
+    best: float | None
+    """The best value of `best_metric` seen (None without one)."""
+    best_units: int | None
+    run_dir: Path
+    stopped_early: bool
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Config and metrics files
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON values: NumPy scalars and arrays to Python, non-finite floats to None, tuples to lists."""
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.ndarray, np.generic, jax.Array)):
+        arr = np.asarray(value)
+        return _jsonable(arr.item() if arr.ndim == 0 else arr.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def config_diff(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
+    """Dotted keys whose values differ between two (nested) configs, missing keys included."""
+    a, b = _flatten(_jsonable(old)), _flatten(_jsonable(new))
+    return sorted(k for k in set(a) | set(b) if a.get(k, "<missing>") != b.get(k, "<missing>"))
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_metrics(run_dir: str | os.PathLike[str]) -> list[dict]:
+    """The parsed lines of a run's metrics.jsonl (a torn last line is skipped)."""
+    path = Path(run_dir) / "metrics.jsonl"
+    if not path.exists():
+        return []
+    lines = []
+    for raw in path.read_text(encoding="utf-8").splitlines():
+        try:
+            lines.append(json.loads(raw))
+        except json.JSONDecodeError:
+            break
+    return lines
+
+
+def _truncate_metrics(path: Path, chunks: int) -> None:
+    """Keeps the first `chunks` chunks' lines of metrics.jsonl (what the restored checkpoint had written)."""
+    kept = [line for line in read_metrics(path.parent) if line.get("chunk", math.inf) <= chunks]
+    _write_atomic(path, "".join(json.dumps(line) + "\n" for line in kept))
+
+
+def default_host_metrics(state: Any, metrics: dict) -> dict:
+    """Every metric array reduced to its mean (a float)."""
+    del state
+    return {k: float(np.mean(v)) for k, v in metrics.items()}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Progress
+
+
+def _human(x: float) -> str:
+    for unit, scale in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if abs(x) >= scale:
+            return f"{x / scale:.2f}{unit}"
+    return f"{x:.0f}"
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(seconds)
+    h, rem = divmod(seconds, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{s:02d}s"
+
+
+def _progress_line(name: str, unit: str, line: dict, total: int, rate: float | None, best_metric: str | None) -> str:
+    """One progress line; `rate` None for a process's first chunk (its time includes compilation)."""
+    units = line["units"]
+    parts = [f"[{name}] {_human(units)}/{_human(total)} {unit} ({100.0 * units / max(total, 1):.1f}%)"]
+    parts.append(f"{_human(rate)} {unit}/s" if rate else "(first chunk: compiled)")
+    keys = list(PROGRESS_KEYS) + ([best_metric.lstrip("-")] if best_metric else [])
+    for key in dict.fromkeys(keys):
+        value = line.get(key)
+        if isinstance(value, (int, float)):
+            parts.append(f"{key} {value:.4g}")
+    eta = (total - units) / rate if rate else math.inf
+    parts.append(f"ETA {_duration(eta)}")
+    return "  ".join(parts)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The loop
+
+
+@dataclasses.dataclass
+class _Best:
+    """Host-side best tracking: `best_metric` is maximised, or minimised when it starts with '-'."""
+
+    metric: str | None
+    value: float | None = None
+    units: int | None = None
+
+    def improves(self, line: dict) -> bool:
+        if self.metric is None:
+            return False
+        value = line.get(self.metric.lstrip("-"))
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            return False
+        score = -value if self.metric.startswith("-") else value
+        if self.value is None or score > (-self.value if self.metric.startswith("-") else self.value):
+            self.value, self.units = float(value), int(line["units"])
+            return True
+        return False
+
+
+def _prepare_run_dir(run_dir: Path, config: dict, resume: bool) -> None:
+    cfg_path = run_dir / "config.json"
+    if resume and cfg_path.exists():
+        old = json.loads(cfg_path.read_text(encoding="utf-8"))
+        diff = config_diff(old, config)
+        if diff:
+            raise ValueError(
+                f"{run_dir}: cannot resume, the config differs from the run's config.json in: {', '.join(diff)}"
+            )
+        return
+    if not resume and (cfg_path.exists() or (run_dir / "metrics.jsonl").exists()):
+        raise FileExistsError(f"{run_dir}: already holds a run; resume it (--resume) or choose another run dir")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _write_atomic(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
+
+
+def _restore(learner: Learner, checkpointer: Checkpointer, key: jax.Array, best: _Best) -> tuple[Any, dict]:
+    """The state of the latest checkpoint (or a fresh one) and the host counters it was saved with."""
+    step = checkpointer.latest_step()
+    if step is None:
+        return learner.init(key), {"chunk": 0, "units": 0, "wall_time": 0.0}
+    template = jax.eval_shape(learner.init, key)
+    state, meta = checkpointer.restore(step, template)
+    best.value, best.units = meta.get("best_value"), meta.get("best_units")
+    return jax.device_put(state), meta
+
+
+def _log_scalars(writer: Any, line: dict, step: int) -> None:
+    for key, value in _flatten(line).items():
+        if key in ("chunk", "units") or isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if math.isfinite(value):
+            writer.add_scalar(key, value, step)
+
+
+class _Outputs:
+    """The impure side of one run: metrics.jsonl, TensorBoard, checkpoints and their retention, progress."""
+
+    def __init__(
+        self,
+        learner: Learner,
+        run_dir: Path,
+        *,
+        units: int,
+        total_units: int,
+        keep: int,
+        best: _Best,
+        checkpointer: Checkpointer,
+        progress: bool,
+    ):
+        from tensorboardX import SummaryWriter  # heavy import, only when a run starts
+
+        self.learner, self.total_units, self.keep, self.best = learner, total_units, keep, best
+        self.checkpointer, self.progress = checkpointer, progress
+        self.saved = checkpointer.steps()
+        self.log = open(run_dir / "metrics.jsonl", "a", encoding="utf-8")  # noqa: SIM115 (closed in close())
+        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=units if units else None)
+        self.last_print, self.rates, self.first = -math.inf, [], True
+
+    def record(self, line: dict) -> None:
+        self.log.write(json.dumps(line) + "\n")
+        self.log.flush()
+        _log_scalars(self.writer, line, line["units"])
+
+    def checkpoint(self, state: Any, line: dict) -> None:
+        """Saves `state` at `line["units"]`; keeps the last `keep` checkpoints and the best one."""
+        units = line["units"]
+        self.saved.append(units)
+        keep = self.saved[-self.keep :] + ([self.best.units] if self.best.units is not None else [])
+        self.checkpointer.prune(keep)  # also waits for the previous (asynchronous) save
+        self.saved = [s for s in self.saved if s in keep]
+        meta = {
+            "chunk": line["chunk"],
+            "units": units,
+            "wall_time": line["wall_time"],
+            "best_value": self.best.value,
+            "best_units": self.best.units,
+            "unit_name": self.learner.unit_name,
+        }
+        self.checkpointer.save(units, state, meta)
+
+    def show(self, line: dict, last: bool) -> None:
+        if not self.first:  # the first chunk of a process includes compilation
+            self.rates = (self.rates + [line["units_per_s"]])[-10:]
+        self.first = False
+        now = time.perf_counter()
+        if self.progress and (now - self.last_print >= 1.0 or last):
+            rate = float(np.mean(self.rates)) if self.rates else None
+            name, unit = self.learner.name, self.learner.unit_name
+            print(
+                _progress_line(name, unit, line, self.total_units, rate, self.best.metric), file=sys.stderr, flush=True
+            )
+            self.last_print = now
+
+    def close(self) -> None:
+        self.checkpointer.close()
+        self.writer.close()
+        self.log.close()
+
+
+def _chunk_line(learner: Learner, state: Any, chunk: int, units: int, eval_fn, eval_every: int) -> tuple[Any, dict]:
+    """Runs one chunk and its host hooks; returns the new state and its metrics line (without timings)."""
+    state, raw = learner.chunk(state)
+    raw = jax.device_get(raw)
+    extra: dict = {}
+    if learner.on_chunk is not None:
+        state, extra = learner.on_chunk(state, raw)
+    host_metrics = learner.host_metrics or default_host_metrics
+    line = {"chunk": chunk, "units": units, **_jsonable(host_metrics(state, raw)), **_jsonable(extra)}
+    if eval_fn is not None and eval_every and chunk % eval_every == 0:
+        line.update({f"eval/{k}": v for k, v in _jsonable(eval_fn(state)).items()})
+    return state, line
+
+
+def run(
+    learner: Learner,
+    *,
+    run_dir: str | os.PathLike[str],
+    total_units: int,
+    config: dict,
+    resume: bool = False,
+    seed: int = 0,
+    checkpoint_every: int = 1,
+    keep_checkpoints: int = 3,
+    best_metric: str | None = None,
+    progress: bool = True,
+    eval_fn: Callable[[Any], dict] | None = None,
+    eval_every: int = 0,
+) -> RunResult:
+    """Trains `learner` until `total_units` units (or `should_stop`), writing the run directory (module docstring).
+
+    Args:
+      learner: what to train.
+      run_dir: the run directory (created).
+      total_units: stop once this many units are done (a whole number of chunks, rounded up).
+      config: the run's config, JSON-able; written to config.json, compared on resume.
+      resume: continue from the latest checkpoint in `run_dir` (a fresh start if there is none).
+      seed: the key of `learner.init` is `jax.random.PRNGKey(seed)`.
+      checkpoint_every: save every this many chunks (and always after the last one and at a new best).
+      keep_checkpoints: how many of the latest checkpoints to keep (the best one is kept besides).
+      best_metric: a metrics-line key to keep the best checkpoint by (maximised; prefix '-' to minimise).
+      progress: print a progress line to stderr (at most one a second, and the last).
+      eval_fn: host-side `state -> dict` evaluation, logged under "eval/".
+      eval_every: evaluate every this many chunks (0: never).
+
+    Returns:
+      A `RunResult`. Raises ValueError / FileExistsError before any compilation for a bad run dir or config.
+    """
+    sizes = {
+        "total_units": total_units,
+        "checkpoint_every": checkpoint_every,
+        "keep_checkpoints": keep_checkpoints,
+        "units_per_chunk": learner.units_per_chunk,
+    }
+    for name, value in sizes.items():
+        if int(value) <= 0:
+            raise ValueError(f"{name} must be positive, got {value}")
+    if eval_every < 0:
+        raise ValueError(f"eval_every must be >= 0, got {eval_every}")
+    run_dir = Path(run_dir).absolute()
+    _prepare_run_dir(run_dir, config, resume)
+    checkpointer = Checkpointer(run_dir / "checkpoints")
+    best = _Best(best_metric)
+    key = jax.random.PRNGKey(seed)
+    if resume:
+        state, meta = _restore(learner, checkpointer, key, best)
+    else:
+        state, meta = learner.init(key), {"chunk": 0, "units": 0, "wall_time": 0.0}
+    chunk, units, elapsed = int(meta["chunk"]), int(meta["units"]), float(meta["wall_time"])
+    _truncate_metrics(run_dir / "metrics.jsonl", chunk)
+    out = _Outputs(
+        learner,
+        run_dir,
+        units=units,
+        total_units=total_units,
+        keep=keep_checkpoints,
+        best=best,
+        checkpointer=checkpointer,
+        progress=progress,
+    )
+    line: dict = {}
+    stopped = False
+    try:
+        while units < total_units and not stopped:
+            t_start = time.perf_counter()
+            chunk, units = chunk + 1, units + learner.units_per_chunk
+            state, line = _chunk_line(learner, state, chunk, units, eval_fn, eval_every)
+            chunk_s = time.perf_counter() - t_start
+            line["wall_time"], line["units_per_s"] = elapsed + chunk_s, learner.units_per_chunk / chunk_s
+            out.record(line)
+            stopped = learner.should_stop is not None and bool(learner.should_stop(state, line))
+            last = units >= total_units or stopped
+            if best.improves(line) or last or chunk % checkpoint_every == 0:
+                out.checkpoint(state, line)
+            elapsed += time.perf_counter() - t_start
+            out.show(line, last)
+    finally:
+        out.close()
+    return RunResult(
+        state=state,
+        units=units,
+        chunks=chunk,
+        metrics=line,
+        best=best.value,
+        best_units=best.units,
+        run_dir=run_dir,
+        stopped_early=stopped,
+    )

@@ -1,0 +1,231 @@
+"""Sub-goal shaped rewards: potential-based shaping by pi_phi's sub-goal index (eq:extreward, eq:1classextreward).
+
+Potentials, with the sub-goals numbered ``0 .. n_g - 1`` so that ``Phi(s_0) = 0`` for a start state:
+
+* ``eq:extreward``: ``Phi(s) = argmax_j pi_phi(j | s)`` (:func:`potential`);
+* ``eq:1classextreward``: ``Phi(s) = 1{u_psi(s) <= delta} * argmax_j pi_phi(j | s)``, gated by the Deep SVDD utility
+  of :mod:`sgd_jax.one_class` (``use_utility=True``).
+
+Shaped reward of a transition ``(s, a, s')``: ``r + gamma * Phi(s') - Phi(s)``, with ``r`` the task's (sparse)
+reward, ``gamma`` the training loop's discount and ``s'`` the transition's *real* next observation
+(``transition.next_obs``, which is ``info["final_obs"]`` at episode ends, never the next episode's first state).
+
+Where an episode ends, ``Phi(s')`` is:
+
+* time-limit truncation (``done`` and ``truncation``): ``Phi`` of the real last observation, as anywhere else (the
+  loop bootstraps the value there, so the episode is, in effect, not over);
+* a true terminal (``done`` and not ``truncation``), ``terminal_potential="goal_partition"`` (default): the goal is a
+  partition of its own, after the learnt ones (the paper's Fig. 1b: the terminal state is "a separate state
+  partition ... indicated by the environment and not learned"), so ``Phi = n_g`` on success (``info["success"]``):
+  finishing from the last sub-goal earns ``gamma * n_g - (n_g - 1)``, about +1 like every other sub-goal step; and
+  ``Phi = 0`` at a failure terminal (fallen over, NaN state): failing forfeits the progress made, ``-Phi(s)``;
+* a true terminal, ``terminal_potential="zero"``: ``Phi = 0`` at every terminal, success or failure: the textbook
+  episodic form of Ng et al. (1999), which keeps the optimal policies exactly, but pays ``-(n_g - 1)`` at once for
+  finishing from the last sub-goal (the sparse reward +1 does not make up for it), so it discourages finishing.
+
+Non-finite observations have ``Phi = 0``. Observations reach pi_phi (and u_psi) *raw*, exactly as in the trajectory
+set they were trained on: pass the env's observations, not the agent's normalised ones (images: the env's uint8
+frames and the set's float32 copies of them are the same input, see :class:`sgd_jax.subgoals.ConvTorso`).
+
+Everything here is pure and jittable: ``reward_fn(reward_params, transition) -> reward [...]`` over any leading dims,
+with ``reward_params = {"classifier": params, "svdd": SVDDModel, "delta": float32 []}`` (the last two only with
+``use_utility``) a pytree argument. :func:`make_subgoal_reward` builds a reward_fn; :func:`subgoal` and
+:func:`subgoal_svdd` are factories for :data:`sgd_jax.rewards.REWARDS` (``(cfg, env, **kw) -> (reward_fn,
+reward_params)``, loading a model saved by ``python -m sgd_jax.subgoals``); :func:`register` adds them to a registry.
+Importing this module registers nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, MutableMapping, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from sgd_jax import one_class, subgoals
+
+__all__ = [
+    "TERMINAL_POTENTIALS",
+    "SubgoalRewardConfig",
+    "make_potential",
+    "make_subgoal_reward",
+    "potential",
+    "register",
+    "reward_params_of",
+    "subgoal",
+    "subgoal_svdd",
+]
+
+TERMINAL_POTENTIALS: tuple[str, ...] = ("goal_partition", "zero")
+
+RewardFn = Callable[[Any, Any], jax.Array]
+
+
+@dataclasses.dataclass(frozen=True)
+class SubgoalRewardConfig:
+    """The shaped reward (see the module docstring).
+
+    Attributes:
+      gamma: the discount of the training loop (``r' = gamma * Phi(s') - Phi(s)``).
+      terminal_potential: ``"goal_partition"`` (Phi = n_g on success, 0 on failure) or ``"zero"`` (0 at every
+        terminal). Truncations always use Phi of the real last observation.
+      use_utility: gate the potential by ``u_psi(s) <= delta`` (``eq:1classextreward``).
+    """
+
+    gamma: float = 0.99
+    terminal_potential: str = "goal_partition"
+    use_utility: bool = False
+
+    def __post_init__(self) -> None:
+        if self.terminal_potential not in TERMINAL_POTENTIALS:
+            raise ValueError(
+                f"terminal_potential must be one of {TERMINAL_POTENTIALS}, got {self.terminal_potential!r}"
+            )
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+
+
+def _flat(obs: jax.Array, obs_shape: Sequence[int]) -> tuple[jax.Array, tuple[int, ...], jax.Array]:
+    """``obs`` ``[..., *obs_shape]`` as ``[M, *obs_shape]`` (non-finite states zeroed), lead shape, finite ``[M]``."""
+    k = len(obs_shape)
+    if tuple(obs.shape[obs.ndim - k :]) != tuple(obs_shape):
+        raise ValueError(f"observations of shape {tuple(obs.shape)} do not end in the model's {tuple(obs_shape)}")
+    lead = tuple(obs.shape[: obs.ndim - k])
+    x = obs.reshape((-1, *obs_shape))
+    if jnp.issubdtype(x.dtype, jnp.floating):
+        finite = jnp.all(jnp.isfinite(x.reshape(x.shape[0], -1)), axis=1)
+    else:
+        finite = jnp.ones(x.shape[:1], bool)
+    x = jnp.where(finite.reshape((-1,) + (1,) * k), x, jnp.zeros_like(x))
+    return x, lead, finite
+
+
+def potential(
+    classifier_params: Any, network: subgoals.SubgoalNet, obs: jax.Array, obs_shape: Sequence[int]
+) -> jax.Array:
+    """``eq:extreward``'s ``Phi(s) = argmax_j pi_phi(j | s)`` as float32 ``[...]`` for ``obs`` ``[..., *obs_shape]``.
+
+    Non-finite states get 0.
+    """
+    x, lead, finite = _flat(obs, obs_shape)
+    logits, _ = network.apply(classifier_params, x)
+    phi = jnp.where(finite, jnp.argmax(logits, axis=-1), 0).astype(jnp.float32)
+    return phi.reshape(lead)
+
+
+def make_potential(
+    classifier: subgoals.SubgoalConfig,
+    obs_shape: Sequence[int],
+    *,
+    use_utility: bool = False,
+    svdd: one_class.SVDDConfig | None = None,
+) -> Callable[[Any, jax.Array], jax.Array]:
+    """``potential_fn(reward_params, obs [..., *obs_shape]) -> Phi [...]``: ``eq:extreward``, or ``eq:1classextreward``
+    (``use_utility``, needs ``svdd``): ``1{u_psi(s) <= delta} * argmax_j pi_phi(j | s)``."""
+    obs_shape = tuple(obs_shape)
+    network = subgoals.make_network(classifier, obs_shape)
+    if use_utility and svdd is None:
+        raise ValueError("use_utility needs the Deep SVDD config (svdd=...)")
+    svdd_net = one_class.make_network(svdd, obs_shape) if use_utility else None
+
+    def potential_fn(reward_params: Any, obs: jax.Array) -> jax.Array:
+        phi = potential(reward_params["classifier"], network, obs, obs_shape)
+        if svdd_net is None:
+            return phi
+        x, lead, _ = _flat(obs, obs_shape)
+        inside = one_class.score(reward_params["svdd"], svdd_net, x).reshape(lead) <= reward_params["delta"]
+        return jnp.where(inside, phi, 0.0)
+
+    return potential_fn
+
+
+def make_subgoal_reward(
+    cfg: SubgoalRewardConfig,
+    *,
+    classifier: subgoals.SubgoalConfig,
+    obs_shape: Sequence[int],
+    svdd: one_class.SVDDConfig | None = None,
+) -> RewardFn:
+    """The shaped reward ``reward_fn(reward_params, transition) -> r + gamma Phi(s') - Phi(s)``, float32 ``[...]``.
+
+    ``transition`` needs ``obs``, ``next_obs`` (``[..., *obs_shape]``), ``reward``, ``done``, ``truncation``
+    (``[...]``) and ``info["success"]`` (``[...]``, with ``terminal_potential="goal_partition"``); terminal cases as in
+    the module docstring.
+    """
+    potential_fn = make_potential(classifier, obs_shape, use_utility=cfg.use_utility, svdd=svdd)
+    n_goals = float(classifier.n_goals)
+
+    def reward_fn(reward_params: Any, transition: Any) -> jax.Array:
+        phi = potential_fn(reward_params, transition.obs)
+        phi_next = potential_fn(reward_params, transition.next_obs)
+        terminal = (transition.done > 0) & ~(transition.truncation > 0)
+        if cfg.terminal_potential == "goal_partition":
+            if "success" not in transition.info:
+                raise ValueError("terminal_potential='goal_partition' needs info['success'] in the transition")
+            phi_end = jnp.where(transition.info["success"] > 0, n_goals, 0.0)
+        else:
+            phi_end = jnp.zeros_like(phi_next)
+        phi_next = jnp.where(terminal, phi_end, phi_next)
+        return (transition.reward + cfg.gamma * phi_next - phi).astype(jnp.float32)
+
+    return reward_fn
+
+
+def reward_params_of(model: subgoals.SubgoalModel, *, use_utility: bool = False) -> dict[str, Any]:
+    """``reward_params`` for a saved model: ``{"classifier"}``, plus ``{"svdd", "delta"}`` with ``use_utility``."""
+    params: dict[str, Any] = {"classifier": jax.tree.map(jnp.asarray, model.params)}
+    if use_utility:
+        if model.svdd is None or model.delta is None:
+            raise ValueError(
+                "the sub-goal model has no Deep SVDD (trained with --no-svdd?); eq:1classextreward needs it"
+            )
+        params["svdd"] = jax.tree.map(jnp.asarray, model.svdd)
+        params["delta"] = jnp.float32(model.delta)
+    return params
+
+
+def _env_obs_shape(env: Any) -> tuple[int, ...]:
+    key = jax.ShapeDtypeStruct((2,), jnp.uint32)
+    return tuple(jax.eval_shape(env.reset, key).obs.shape)
+
+
+def _factory(
+    cfg: Any, env: Any, use_utility: bool, model_dir: Any, terminal_potential: str, **kw: Any
+) -> tuple[RewardFn, dict[str, Any]]:
+    if kw:
+        raise ValueError(f"unknown sub-goal reward option(s) {sorted(kw)}; valid: model_dir, terminal_potential")
+    if model_dir is None:
+        raise ValueError("the sub-goal reward needs --reward-kw model_dir=RUN_DIR (a python -m sgd_jax.subgoals run)")
+    model = subgoals.load_model(model_dir)
+    obs_shape = _env_obs_shape(env)
+    if obs_shape != model.obs_shape:
+        raise ValueError(
+            f"{model_dir}: the sub-goal model takes observations {model.obs_shape}, the task gives {obs_shape}"
+        )
+    gamma = float(cfg.a2c.discount)
+    reward_cfg = SubgoalRewardConfig(gamma=gamma, terminal_potential=terminal_potential, use_utility=use_utility)
+    reward_fn = make_subgoal_reward(reward_cfg, classifier=model.cfg, obs_shape=obs_shape, svdd=model.svdd_cfg)
+    return reward_fn, reward_params_of(model, use_utility=use_utility)
+
+
+def subgoal(
+    cfg: Any, env: Any, *, model_dir: Any = None, terminal_potential: str = "goal_partition", **kw: Any
+) -> tuple[RewardFn, dict[str, Any]]:
+    """REWARDS factory of ``eq:extreward``: ``--reward-kw model_dir=RUN_DIR [--reward-kw terminal_potential=zero]``."""
+    return _factory(cfg, env, False, model_dir, terminal_potential, **kw)
+
+
+def subgoal_svdd(
+    cfg: Any, env: Any, *, model_dir: Any = None, terminal_potential: str = "goal_partition", **kw: Any
+) -> tuple[RewardFn, dict[str, Any]]:
+    """REWARDS factory of ``eq:1classextreward`` (the potential gated by u_psi); options as :func:`subgoal`."""
+    return _factory(cfg, env, True, model_dir, terminal_potential, **kw)
+
+
+def register(registry: MutableMapping[str, Any]) -> MutableMapping[str, Any]:
+    """Adds ``"subgoal"`` and ``"subgoal_svdd"`` to ``registry`` (e.g. :data:`sgd_jax.rewards.REWARDS`)."""
+    registry["subgoal"] = subgoal
+    registry["subgoal_svdd"] = subgoal_svdd
+    return registry

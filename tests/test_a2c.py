@@ -1,0 +1,178 @@
+"""A2C: advantages against a plain loop, the loss against a hand computation, policies, statistics, learning."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sgd_jax import a2c, networks, train
+from sgd_jax.networks import Categorical, ClippedGaussian, NetworkConfig, NetworkOutput, TanhGaussian
+
+
+def _python_advantages(rewards, values, next_values, terminations, dones, gamma, lam):
+    """The recursion of the a2c module docstring, one step at a time."""
+    steps, batch = rewards.shape
+    adv = np.zeros((steps, batch))
+    for b in range(batch):
+        nxt = 0.0
+        for t in reversed(range(steps)):
+            delta = rewards[t, b] + gamma * (1.0 - terminations[t, b]) * next_values[t, b] - values[t, b]
+            nxt = delta + gamma * lam * (1.0 - dones[t, b]) * nxt
+            adv[t, b] = nxt
+    return adv, adv + values
+
+
+@pytest.mark.parametrize("lam", [1.0, 0.9, 0.0])
+def test_advantages_scan_equals_python_loop(lam):
+    rng = np.random.default_rng(0)
+    steps, batch = 7, 5
+    rewards = rng.normal(size=(steps, batch)).astype(np.float32)
+    values = rng.normal(size=(steps, batch)).astype(np.float32)
+    next_values = rng.normal(size=(steps, batch)).astype(np.float32)
+    dones = (rng.random((steps, batch)) < 0.3).astype(np.float32)
+    truncations = dones * (rng.random((steps, batch)) < 0.5)  # some episode ends are time limits
+    terminations = dones * (1.0 - truncations)
+    assert truncations.sum() > 0 and terminations.sum() > 0
+    adv, targets = a2c.compute_advantages(
+        jnp.asarray(rewards),
+        jnp.asarray(values),
+        jnp.asarray(next_values),
+        jnp.asarray(terminations),
+        jnp.asarray(dones),
+        discount=0.97,
+        gae_lambda=lam,
+    )
+    ref_adv, ref_targets = _python_advantages(rewards, values, next_values, terminations, dones, 0.97, lam)
+    np.testing.assert_allclose(np.asarray(adv), ref_adv, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(targets), ref_targets, rtol=1e-5, atol=1e-5)
+
+
+def test_nstep_targets_bootstrap_truncation_not_termination():
+    """lambda = 1, one env, 4 steps: truncated at t=1 (bootstrap V(s'_1)), terminated at t=3 (no bootstrap)."""
+    g = 0.5
+    r = jnp.array([[1.0], [2.0], [3.0], [4.0]])
+    v = jnp.array([[10.0], [20.0], [30.0], [40.0]])
+    nv = jnp.array([[20.0], [99.0], [40.0], [77.0]])  # V(s'_t): s'_0 = s_1; s'_1 is the real last obs of episode 1
+    done = jnp.array([[0.0], [1.0], [0.0], [1.0]])
+    term = jnp.array([[0.0], [0.0], [0.0], [1.0]])
+    _, targets = a2c.compute_advantages(r, v, nv, term, done, discount=g, gae_lambda=1.0)
+    expected = [1.0 + g * (2.0 + g * 99.0), 2.0 + g * 99.0, 3.0 + g * 4.0, 4.0]
+    np.testing.assert_allclose(np.asarray(targets)[:, 0], expected, rtol=1e-6)
+
+
+def test_advantages_reject_mismatched_shapes():
+    x = jnp.zeros((3, 2))
+    with pytest.raises(ValueError, match=r"\[T, B\]"):
+        a2c.compute_advantages(x, x, jnp.zeros((3, 3)), x, x, discount=0.9, gae_lambda=0.9)
+
+
+def test_loss_matches_hand_computed_case():
+    """Two samples of a categorical policy, every term written out by hand."""
+    logits = jnp.array([[[0.0, 0.0], [math.log(3.0), 0.0]]])  # [T=1, B=2, 2]: probs (.5, .5) and (.75, .25)
+    output = NetworkOutput(dist=Categorical(logits=logits), value=jnp.array([[0.5, 0.5]]))
+    actions = jnp.array([[1, 0]], jnp.int32)
+    advantages = jnp.array([[2.0, -1.0]])
+    targets = jnp.array([[1.0, 0.0]])
+    cfg = a2c.A2CConfig(value_coef=0.25, entropy_coef=0.1)
+    terms = a2c.loss_terms(output, actions, advantages, targets, jax.random.PRNGKey(0), cfg)
+    policy = -(2.0 * math.log(0.5) + (-1.0) * math.log(0.75)) / 2
+    value = 0.5 * (0.5**2 + 0.5**2) / 2
+    entropy = (math.log(2.0) - (0.75 * math.log(0.75) + 0.25 * math.log(0.25))) / 2
+    np.testing.assert_allclose(float(terms.policy), policy, rtol=1e-6)
+    np.testing.assert_allclose(float(terms.value), value, rtol=1e-6)
+    np.testing.assert_allclose(float(terms.entropy), entropy, rtol=1e-6)
+    np.testing.assert_allclose(float(terms.total), policy + 0.25 * value - 0.1 * entropy, rtol=1e-6)
+
+
+def test_gaussian_log_probs():
+    mean, log_std = jnp.array([[0.3, -0.2]]), jnp.array([[-0.5, 0.1]])
+    u = jnp.array([[1.2, -0.7]])
+    std = np.exp(np.asarray(log_std))
+    normal = np.sum(-0.5 * ((np.asarray(u) - np.asarray(mean)) / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi))
+    clipped = ClippedGaussian(mean=mean, log_std=log_std)
+    np.testing.assert_allclose(float(clipped.log_prob(u)[0]), normal, rtol=1e-6)
+    tanh = TanhGaussian(mean=mean, log_std=log_std)
+    jacobian = np.sum(np.log(1.0 - np.tanh(np.asarray(u)) ** 2))
+    np.testing.assert_allclose(float(tanh.log_prob(u)[0]), normal - jacobian, rtol=1e-5)
+    assert np.isfinite(float(tanh.log_prob(jnp.array([[30.0, -30.0]]))[0]))  # saturated tanh stays finite
+    action, raw = tanh.sample(jax.random.PRNGKey(1))
+    np.testing.assert_allclose(np.asarray(action), np.tanh(np.asarray(raw)), rtol=1e-6)
+    assert np.all(np.abs(np.asarray(clipped.sample(jax.random.PRNGKey(1))[0])) <= 1.0)
+
+
+def test_running_stats_match_numpy():
+    rng = np.random.default_rng(3)
+    batches = [rng.normal(2.0, 3.0, size=(n, 4)).astype(np.float32) for n in (5, 17, 1, 40)]
+    stats = a2c.init_stats((4,))
+    for b in batches:
+        stats = a2c.update_stats(stats, jnp.asarray(b))
+    data = np.concatenate(batches)
+    np.testing.assert_allclose(np.asarray(stats.mean), data.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(stats.m2) / float(stats.count), data.var(0), rtol=1e-4)
+    z = a2c.normalize(stats, jnp.asarray(data), clip=100.0)
+    np.testing.assert_allclose(np.asarray(z).std(0), 1.0, rtol=1e-3)
+
+
+@pytest.mark.jit  # eager flax convolutions are slow on a CPU
+def test_network_shapes_and_torso_checks():
+    key = jax.random.PRNGKey(0)
+    net = networks.make_network(NetworkConfig(), obs_shape=(29,), action_size=8, num_actions=None)
+    params = jax.jit(net.init)(key, jnp.zeros((29,)))
+    out = jax.jit(net.apply)(params, jnp.zeros((3, 4, 29)))
+    assert isinstance(out.dist, TanhGaussian) and out.dist.mean.shape == (3, 4, 8) and out.value.shape == (3, 4)
+    conv = networks.make_network(NetworkConfig(), obs_shape=(84, 84, 3), action_size=5, num_actions=5)
+    params = jax.jit(conv.init)(key, jnp.zeros((84, 84, 3), jnp.uint8))
+    out = jax.jit(conv.apply)(params, jnp.zeros((2, 84, 84, 3), jnp.uint8))
+    assert isinstance(out.dist, Categorical) and out.dist.logits.shape == (2, 5) and out.value.shape == (2,)
+    assert out.dist.sample(key)[0].dtype == jnp.int32
+    shapes = jax.tree.map(jnp.shape, params["params"])
+    assert shapes["A3CTorso_0"]["Conv_0"]["kernel"] == (8, 8, 3, 16)
+    assert shapes["A3CTorso_0"]["Conv_1"]["kernel"] == (4, 4, 16, 32)
+    assert shapes["A3CTorso_0"]["Dense_0"]["kernel"] == (9 * 9 * 32, 256)
+    with pytest.raises(ValueError, match="network.torso"):
+        networks.make_network(NetworkConfig(torso="mlp"), obs_shape=(84, 84, 3), action_size=5, num_actions=5)
+    with pytest.raises(ValueError, match="network.policy_hidden_sizes"):
+        NetworkConfig(policy_hidden_sizes=(0,)).validate()
+
+
+@pytest.mark.jit
+def test_trivial_env_learns_within_tiny_budget():
+    """point_mass, sparse reward, the tiny preset's sizes: the success rate (= sparse return) rises."""
+    cfg = train.make_config("point_mass", "sparse", "tiny", train={"updates_per_chunk": 10})
+    fns, reward_params = train.build(cfg)
+    state = fns.init(jax.random.PRNGKey(0))
+    success = []
+    for _ in range(12):
+        state, metrics = fns.chunk(state, reward_params)
+        line = train.summarise_chunk(state, jax.device_get(metrics))
+        success.append(line["success_rate"] or 0.0)
+    first, last = np.mean(success[:3]), np.mean(success[-3:])
+    assert last > first + 0.3, success
+    assert last > 0.8, success
+
+
+@pytest.mark.jit
+def test_rollout_next_obs_is_the_real_last_observation():
+    """Time limit 4 on a 5-step unroll: every env truncates at t=3 (success needs >= 7 steps) and restarts."""
+    cfg = train.make_config("point_mass", "dense", "tiny", env={"episode_length": 4})
+    fns, _ = train.build(cfg)
+    state = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))  # one seed
+    _, tr, ends = jax.device_get(fns.rollout(state, jax.random.PRNGKey(1)))
+    assert tr.obs.shape == (5, 8, 2) and tr.action.shape == (5, 8, 2)
+    done, trunc = tr.done > 0, tr.truncation > 0
+    assert done[3].all() and trunc[3].all() and not done[[0, 1, 2, 4]].any()
+    np.testing.assert_array_equal(tr.next_obs[:3], tr.obs[1:4])  # mid-episode: s'_t is s_{t+1}
+    start = np.linalg.norm(tr.obs[4], axis=-1)
+    np.testing.assert_allclose(start, cfg_start_radius(), rtol=1e-5)  # s_4 is a fresh start ...
+    reached = tr.info["distance"][3]  # the distance the env reported for the position it really reached
+    np.testing.assert_allclose(np.linalg.norm(tr.next_obs[3], axis=-1), reached, rtol=1e-5)  # ... s'_3 is that one
+    assert not np.allclose(tr.next_obs[3], tr.obs[4])
+    np.testing.assert_array_equal(ends.length[3], np.full(8, 4))
+
+
+def cfg_start_radius() -> float:
+    from sgd_jax.testing import PointMassConfig
+
+    return PointMassConfig().start_radius

@@ -1,0 +1,183 @@
+"""The host loop: run directory, retention, resume refusals, zero-size checkpoints, kill-and-resume, recompilation."""
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from flax import struct
+
+from sgd_jax import loop, train
+from sgd_jax.checkpoint import Checkpointer
+
+_TIMING = ("wall_time", "units_per_s")
+
+
+@struct.dataclass
+class _Counter:
+    x: jax.Array
+    key: jax.Array
+
+
+def _counter_chunk(state: _Counter):
+    """x goes 1, 2, 3, ...; score peaks at x = 3."""
+    key, sub = jax.random.split(state.key)
+    x = state.x + 1.0
+    return _Counter(x=x, key=key), {"score": -jnp.square(x - 3.0), "noise": jax.random.uniform(sub)}
+
+
+def _counter_learner(**hooks) -> loop.Learner:
+    return loop.Learner(
+        name="counter",
+        init=lambda key: _Counter(x=jnp.zeros((), jnp.float32), key=key),
+        chunk=jax.jit(_counter_chunk),
+        units_per_chunk=10,
+        unit_name="iterations",
+        **hooks,
+    )
+
+
+def _strip(lines):
+    return [{k: v for k, v in line.items() if k not in _TIMING} for line in lines]
+
+
+def test_run_dir_layout_metrics_and_retention(tmp_path):
+    result = loop.run(
+        _counter_learner(),
+        run_dir=tmp_path,
+        total_units=60,
+        config={"a": 1, "b": {"c": 2}},
+        keep_checkpoints=2,
+        best_metric="score",
+        progress=False,
+    )
+    assert result.units == 60 and result.chunks == 6 and result.best == 0.0 and result.best_units == 30
+    assert json.loads((tmp_path / "config.json").read_text()) == {"a": 1, "b": {"c": 2}}
+    lines = loop.read_metrics(tmp_path)
+    assert [line["units"] for line in lines] == [10, 20, 30, 40, 50, 60]
+    assert all({"chunk", "units", "wall_time", "units_per_s", "score", "noise"} <= set(line) for line in lines)
+    assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
+    # the last 2 and the best (units 30) are kept
+    assert Checkpointer(tmp_path / "checkpoints").steps() == [30, 50, 60]
+
+
+def test_resume_refuses_a_different_config_and_fresh_runs_refuse_old_dirs(tmp_path):
+    loop.run(
+        _counter_learner(), run_dir=tmp_path, total_units=20, config={"lr": 1, "net": {"width": 8}}, progress=False
+    )
+    with pytest.raises(ValueError, match=r"net\.width, seed_extra"):
+        loop.run(
+            _counter_learner(),
+            run_dir=tmp_path,
+            total_units=40,
+            config={"lr": 1, "net": {"width": 9}, "seed_extra": 0},
+            resume=True,
+            progress=False,
+        )
+    with pytest.raises(FileExistsError, match="--resume"):
+        loop.run(_counter_learner(), run_dir=tmp_path, total_units=40, config={"lr": 1}, progress=False)
+    with pytest.raises(ValueError, match="total_units"):
+        loop.run(_counter_learner(), run_dir=tmp_path / "new", total_units=0, config={}, progress=False)
+
+
+def test_hooks_on_chunk_and_should_stop(tmp_path):
+    def on_chunk(state, metrics):
+        return state.replace(x=state.x + 10.0), {"hooked": float(state.x)}
+
+    learner = _counter_learner(on_chunk=on_chunk, should_stop=lambda state, line: line["chunk"] == 2)
+    result = loop.run(learner, run_dir=tmp_path, total_units=100, config={}, progress=False)
+    assert result.stopped_early and result.chunks == 2 and float(result.state.x) == 22.0
+    assert [line["hooked"] for line in loop.read_metrics(tmp_path)] == [1.0, 12.0]
+    assert Checkpointer(tmp_path / "checkpoints").latest_step() == 20  # a stop still checkpoints
+
+
+def test_zero_size_leaves_round_trip_through_orbax(tmp_path):
+    """A real MJX Data holds dozens of empty arrays: they are filtered on save and rebuilt from the template."""
+    import mujoco
+    from mujoco import mjx
+
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>"
+    )
+    data = mjx.make_data(model)
+    tree = {
+        "data": data,
+        "empty": jnp.zeros((0, 3), jnp.int32),
+        "key": jax.random.PRNGKey(3),
+        "flag": jnp.array([True, False]),
+    }
+    leaves = jax.tree.leaves(tree)
+    assert sum(leaf.size == 0 for leaf in leaves) >= 5
+    ckpt = Checkpointer(tmp_path, async_save=False)
+    ckpt.save(7, tree, {"note": "x"})
+    restored, meta = ckpt.restore(7, jax.eval_shape(lambda: tree))
+    ckpt.close()
+    assert meta["note"] == "x"
+    assert jax.tree.structure(restored) == jax.tree.structure(tree)
+    for a, b in zip(jax.tree.leaves(restored), leaves, strict=True):
+        assert a.shape == b.shape and a.dtype == b.dtype
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="different state structure"):
+        Checkpointer(tmp_path).restore(7, jax.eval_shape(lambda: {"other": jnp.zeros(2)}))
+
+
+# -- the A2C learner (jit) --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def tiny_fns():
+    """One compiled A2C setup on the trivial env, shared by the tests below (compiled once)."""
+    cfg = train.make_config("point_mass", "dense", "tiny")
+    return train.build(cfg)
+
+
+class _Killed(Exception):
+    pass
+
+
+def _kill_at(chunk: int):
+    def should_stop(state, line):
+        if line["chunk"] == chunk:
+            raise _Killed(f"killed after chunk {chunk}'s metrics line, before its checkpoint")
+        return False
+
+    return should_stop
+
+
+@pytest.mark.jit
+def test_second_chunk_call_does_not_recompile(tiny_fns):
+    fns, reward_params = tiny_fns
+    state = fns.init(jax.random.PRNGKey(0))
+    weak = [jax.tree_util.keystr(p) for p, x in jax.tree_util.tree_flatten_with_path(state)[0] if x.weak_type]
+    assert not weak, f"weakly typed leaves would recompile the chunk: {weak}"
+    before = jax.tree.map(lambda x: (x.shape, x.dtype), state)
+    state, _ = fns.chunk(state, reward_params)
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), state) == before
+    state, _ = fns.chunk(state, reward_params)
+    assert fns.chunk._cache_size() == 1
+
+
+@pytest.mark.jit
+def test_kill_and_resume_equals_uninterrupted_run_bit_for_bit(tmp_path, tiny_fns):
+    fns, reward_params = tiny_fns
+    learner = fns.learner(reward_params)
+    units = fns.units_per_chunk
+    kw = dict(total_units=4 * units, config={"task": "point_mass"}, checkpoint_every=2, progress=False, seed=5)
+    full = loop.run(learner, run_dir=tmp_path / "full", **kw)
+
+    cut = tmp_path / "cut"
+    with pytest.raises(_Killed):
+        loop.run(dataclasses.replace(learner, should_stop=_kill_at(3)), run_dir=cut, **kw)
+    assert len(loop.read_metrics(cut)) == 3  # chunk 3 was logged ...
+    assert Checkpointer(cut / "checkpoints").steps() == [2 * units]  # ... but not checkpointed
+    # same seed, same config: the same metrics bit for bit
+    assert _strip(loop.read_metrics(cut)) == _strip(loop.read_metrics(tmp_path / "full"))[:3]
+
+    resumed = loop.run(learner, run_dir=cut, resume=True, **kw)
+    assert resumed.units == full.units == 4 * units
+    assert _strip(loop.read_metrics(cut)) == _strip(loop.read_metrics(tmp_path / "full"))
+    for a, b in zip(jax.tree.leaves(resumed.state), jax.tree.leaves(full.state), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # params, optimiser, env states, keys
+    assert fns.chunk._cache_size() == 1  # the restored state did not recompile the chunk
