@@ -218,3 +218,39 @@ def pixel_like(
         obs_spec={"shape": [size, size, 3], "dtype": "float32", "kind": "pixels"},
         generator={"kind": "synthetic", "seed": seed},
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m sgd_jax.synthetic --out DIR [--kind paths|ant_like] [--trajectories N] [--seed S]`."""
+    import argparse
+    import sys
+
+    from sgd_jax.trajectories import save
+
+    p = argparse.ArgumentParser(prog="python -m sgd_jax.synthetic", description="Writes a synthetic trajectory set.")
+    p.add_argument("--out", required=True, help="trajectory-set directory to write")
+    p.add_argument("--kind", choices=("paths", "ant_like"), default="paths", help="paths: 2-D; ant_like: obs dim 29")
+    p.add_argument("--trajectories", type=int, default=None, help="number of trajectories (default: the kind's)")
+    p.add_argument("--regions", type=int, default=None, help="number of true regions (sub-goals)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--overwrite", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        if args.kind == "paths":
+            cfg = PathConfig()
+            changes = {"n_trajectories": args.trajectories, "n_regions": args.regions}
+            cfg = dataclasses.replace(cfg, **{k: v for k, v in changes.items() if v is not None})
+            tset = paths(cfg, seed=args.seed)
+        else:
+            kw = {"n_trajectories": args.trajectories, "n_regions": args.regions}
+            tset = ant_like(**{k: v for k, v in kw.items() if v is not None}, seed=args.seed)
+        out = save(tset, args.out, overwrite=args.overwrite)
+    except (ValueError, FileExistsError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {tset.num_trajectories} trajectories ({tset.total_steps} states) to {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
