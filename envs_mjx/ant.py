@@ -42,7 +42,7 @@ import numpy as np
 from brax.envs.base import State
 from brax.io import mjcf
 
-from envs_mjx.base import MjxTask, check_action, physics_is_finite
+from envs_mjx.base import MjxTask, check_action, collision_summary, physics_is_finite
 
 _FLOOR_BIT = 1
 _WALL_BIT = 2
@@ -615,24 +615,7 @@ class AntMaze(_AntTask):
 
     def contact_summary(self) -> dict[str, int]:
         """Collision pairs and contact slots MJX evaluates every physics step, floor and walls apart."""
-        from mujoco.mjx._src import collision_driver
-
-        floor_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        floor_pairs = wall_pairs = floor_contacts = wall_contacts = 0
-        for key, geoms in collision_driver._geom_groups(self.mj_model).items():
-            per_pair = collision_driver._COLLISION_FUNC[key.types].ncon
-            for g1, g2, _ in geoms:
-                if floor_id in (g1, g2):
-                    floor_pairs, floor_contacts = floor_pairs + 1, floor_contacts + per_pair
-                else:
-                    wall_pairs, wall_contacts = wall_pairs + 1, wall_contacts + per_pair
-        return {
-            "floor_pairs": floor_pairs,
-            "wall_pairs": wall_pairs,
-            "floor_contacts": floor_contacts,
-            "wall_contacts": wall_contacts,
-            "wall_geoms": self.num_wall_geoms,
-        }
+        return {**collision_summary(self.mj_model), "wall_geoms": self.num_wall_geoms}
 
     @property
     def goal(self) -> jax.Array:

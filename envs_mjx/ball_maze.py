@@ -92,7 +92,7 @@ from brax.mjx import pipeline as brax_mjx_pipeline
 from brax.mjx.base import State as BraxMjxState
 from mujoco import mjx
 
-from envs_mjx.base import MjxTask, physics_is_finite
+from envs_mjx.base import MjxTask, collision_summary, physics_is_finite
 
 BOARD_RADIUS = 0.128
 """Radius of the circular board (m)."""
@@ -684,26 +684,10 @@ class BallMaze(MjxTask):
 
     def contact_summary(self) -> dict[str, int]:
         """Collision pairs and contact slots MJX evaluates every physics step, floor and walls apart."""
-        from mujoco.mjx._src import collision_driver
-
-        floor_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        floor_pairs = wall_pairs = floor_contacts = wall_contacts = 0
-        for key, geoms in collision_driver._geom_groups(self.mj_model).items():
-            per_pair = collision_driver._COLLISION_FUNC[key.types].ncon
-            for g1, g2, _ in geoms:
-                if floor_id in (g1, g2):
-                    floor_pairs, floor_contacts = floor_pairs + 1, floor_contacts + per_pair
-                else:
-                    wall_pairs, wall_contacts = wall_pairs + 1, wall_contacts + per_pair
-        kept = min(wall_contacts, self.config.max_wall_contacts) if self.config.max_wall_contacts else wall_contacts
-        return {
-            "floor_pairs": floor_pairs,
-            "wall_pairs": wall_pairs,
-            "floor_contacts": floor_contacts,
-            "wall_contacts": kept,
-            "wall_geoms": self.num_wall_geoms,
-            "solver_rows": int(sum(1 if c == 1 else 2 * (c - 1) for c in collision_driver.make_condim(self.mj_model))),
-        }
+        counts = collision_summary(self.mj_model)
+        cap = self.config.max_wall_contacts
+        kept = min(counts["wall_contacts"], cap) if cap else counts["wall_contacts"]
+        return {**counts, "wall_contacts": kept, "wall_geoms": self.num_wall_geoms}
 
 
 def check_discrete_action(action: jax.Array, name: str) -> jax.Array:

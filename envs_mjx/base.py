@@ -54,3 +54,25 @@ def check_action(action: jax.Array, size: int, name: str) -> None:
 def physics_is_finite(pipeline_state: Any) -> jax.Array:
     """True when qpos and qvel hold no NaN or inf (a scalar bool)."""
     return jp.all(jp.isfinite(pipeline_state.qpos)) & jp.all(jp.isfinite(pipeline_state.qvel))
+
+
+def collision_summary(mj_model: Any, floor_name: str = "floor") -> dict[str, int]:
+    """Collision pairs and contact slots MJX evaluates every physics step, floor and walls apart.
+
+    Also `solver_rows`: the constraint rows those contact slots give the solver (1 for condim 1, 2 (condim - 1) for
+    pyramidal friction cones), after MJX's `max_contact_points` cap.
+    """
+    import mujoco
+    from mujoco.mjx._src import collision_driver
+
+    floor_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_GEOM, floor_name)
+    counts = {"floor_pairs": 0, "wall_pairs": 0, "floor_contacts": 0, "wall_contacts": 0}
+    for key, geoms in collision_driver._geom_groups(mj_model).items():
+        per_pair = collision_driver._COLLISION_FUNC[key.types].ncon
+        for g1, g2, _ in geoms:
+            kind = "floor" if floor_id in (g1, g2) else "wall"
+            counts[f"{kind}_pairs"] += 1
+            counts[f"{kind}_contacts"] += per_pair
+    dims = collision_driver.make_condim(mj_model)
+    counts["solver_rows"] = int(sum(1 if c == 1 else 2 * (c - 1) for c in dims))
+    return counts
