@@ -204,15 +204,22 @@ class _Best:
         return False
 
 
+RUNTIME_KEY = "runtime"
+"""The config.json section that describes where a run runs (devices, batch layout): rewritten, never compared, when
+a run resumes."""
+
+
 def _prepare_run_dir(run_dir: Path, config: dict, resume: bool) -> None:
     cfg_path = run_dir / "config.json"
     if resume and cfg_path.exists():
         old = json.loads(cfg_path.read_text(encoding="utf-8"))
-        diff = config_diff(old, config)
+        diff = [k for k in config_diff(old, config) if not k.startswith(RUNTIME_KEY + ".")]
         if diff:
             raise ValueError(
                 f"{run_dir}: cannot resume, the config differs from the run's config.json in: {', '.join(diff)}"
             )
+        if old.get(RUNTIME_KEY) != _jsonable(config.get(RUNTIME_KEY)):  # e.g. resumed on other devices
+            _write_atomic(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
         return
     if not resume and (cfg_path.exists() or (run_dir / "metrics.jsonl").exists()):
         raise FileExistsError(f"{run_dir}: already holds a run; resume it (--resume) or choose another run dir")
@@ -332,6 +339,7 @@ def run(
     progress: bool = True,
     eval_fn: Callable[[Any], dict] | None = None,
     eval_every: int = 0,
+    time_limit_s: float = 0.0,
 ) -> RunResult:
     """Trains `learner` until `total_units` units (or `should_stop`), writing the run directory (module docstring).
 
@@ -348,6 +356,8 @@ def run(
       progress: print a progress line to stderr (at most one a second, and the last).
       eval_fn: host-side `state -> dict` evaluation, logged under "eval/".
       eval_every: evaluate every this many chunks (0: never).
+      time_limit_s: stop, with a checkpoint, after the first chunk that ends this many seconds after this call
+        started (0: no limit); a later `resume=True` continues exactly (a job's wall-clock allowance).
 
     Returns:
       A `RunResult`. Raises ValueError / FileExistsError before any compilation for a bad run dir or config.
@@ -363,6 +373,9 @@ def run(
             raise ValueError(f"{name} must be positive, got {value}")
     if eval_every < 0:
         raise ValueError(f"eval_every must be >= 0, got {eval_every}")
+    if not time_limit_s >= 0:
+        raise ValueError(f"time_limit_s must be >= 0, got {time_limit_s}")
+    t_call = time.perf_counter()
     run_dir = Path(run_dir).absolute()
     _prepare_run_dir(run_dir, config, resume)
     checkpointer = Checkpointer(run_dir / "checkpoints")
@@ -395,6 +408,8 @@ def run(
             line["wall_time"], line["units_per_s"] = elapsed + chunk_s, learner.units_per_chunk / chunk_s
             out.record(line)
             stopped = learner.should_stop is not None and bool(learner.should_stop(state, line))
+            if time_limit_s and time.perf_counter() - t_call >= time_limit_s and units < total_units:
+                stopped = line["stopped_by_time_limit"] = True
             last = units >= total_units or stopped
             if best.improves(line) or last or chunk % checkpoint_every == 0:
                 out.checkpoint(state, line)

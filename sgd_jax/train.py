@@ -168,6 +168,12 @@ class TrainConfig:
     """Starts in the pool (reset_mode pool)."""
     pool_refresh: int = 4
     """Pool starts redrawn per step (reset_mode pool)."""
+    time_limit: float = 0.0
+    """Stop, with a checkpoint, after the first chunk that ends this many seconds into the run (0: no limit);
+    --resume continues it exactly."""
+    devices: int = 0
+    """Devices the env batch is sharded over (the first N of jax.devices(); 0: all). a2c.num_envs is the global
+    env count per seed and must divide by it; parameters are replicated and the compiler averages the gradients."""
     fast_compile: bool = False
     """Compile with XLA's backend optimisations off: about half the compile time, slower steps (tests, tiny runs)."""
     a2c: A2CConfig = dataclasses.field(default_factory=A2CConfig)
@@ -205,6 +211,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.eval_every < 0:
             raise ValueError(f"eval_every must be >= 0, got {self.eval_every}")
+        if not self.time_limit >= 0:
+            raise ValueError(f"time_limit must be >= 0 seconds, got {self.time_limit}")
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {PRESETS}, got {self.preset!r}")
         if self.reset_mode not in RESET_MODES:
@@ -217,9 +225,31 @@ class TrainConfig:
             raise ValueError(f"method {self.method!r} is not registered; valid methods: {', '.join(rewards.REWARDS)}")
         self.a2c.validate("a2c")
         self.network.validate("network")
-        devices = jax.device_count()
+        available = jax.device_count()
+        if not 0 <= self.devices <= available:
+            raise ValueError(f"devices must be in [0, {available}] (0: all {available} devices), got {self.devices}")
+        devices = self.num_devices
         if self.a2c.num_envs % devices:
-            raise ValueError(f"a2c.num_envs ({self.a2c.num_envs}) must be divisible by the device count ({devices})")
+            raise ValueError(
+                f"a2c.num_envs ({self.a2c.num_envs}) must be divisible by the device count ({devices}); "
+                f"use a multiple of {devices} or pass --devices"
+            )
+
+    @property
+    def num_devices(self) -> int:
+        """The devices the run uses: `devices`, or all of them when 0."""
+        return self.devices or jax.device_count()
+
+    def layout(self) -> dict:
+        """How the batch is spread: devices used, envs per device (per seed), global envs and batch per update."""
+        n = self.num_devices
+        return {
+            "devices": n,
+            "device_kind": jax.devices()[0].device_kind,
+            "envs_per_device": self.a2c.num_envs // n,
+            "envs_global": self.a2c.num_envs * self.seeds,
+            "batch_per_update_global": self.a2c.num_envs * self.a2c.unroll_length * self.seeds,
+        }
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -743,9 +773,9 @@ class _BoundChunk:
         return self.chunk(state, self.reward_params)
 
 
-def _state_shardings(abstract: TrainState, num_envs: int) -> Any:
-    """Env-batched leaves `[S, B, ...]` sharded over all devices along B; everything else replicated."""
-    mesh = Mesh(np.array(jax.devices()), ("envs",))
+def _state_shardings(abstract: TrainState, num_envs: int, devices: list) -> Any:
+    """Env-batched leaves `[S, B, ...]` sharded over `devices` along B; everything else replicated."""
+    mesh = Mesh(np.array(devices), ("envs",))
 
     def one(leaf):
         if len(leaf.shape) >= 2 and leaf.shape[1] == num_envs:
@@ -777,9 +807,10 @@ def make_train(cfg: TrainConfig, env: Any, reward_fn: Callable, init_params: Any
         if jax.tree.structure(expected) != jax.tree.structure(got) or jax.tree.leaves(expected) != jax.tree.leaves(got):
             raise ValueError("init_params do not match the network's parameters (structure, shapes or dtypes)")
     init = functools.partial(_seeds_init, static=static, obs=obs)
-    if jax.device_count() > 1:
+    if cfg.num_devices > 1:
         abstract = jax.eval_shape(init, jax.ShapeDtypeStruct((2,), jnp.uint32), init_params)
-        static = dataclasses.replace(static, shardings=_state_shardings(abstract, cfg.a2c.num_envs))
+        devices = jax.devices()[: cfg.num_devices]
+        static = dataclasses.replace(static, shardings=_state_shardings(abstract, cfg.a2c.num_envs, devices))
         init = functools.partial(_seeds_init, static=static, obs=obs)
     jit_init = jax.jit(init, compiler_options=FAST_COMPILE)  # runs once
     eval_one = functools.partial(policy_rollout, static=static, num_episodes=cfg.eval_episodes)
@@ -808,12 +839,14 @@ def build(cfg: TrainConfig, init_params: Any = None) -> tuple[TrainFns, Any]:
 
 
 def run_config(cfg: TrainConfig) -> dict:
-    """What config.json holds (and a resume compares): the TrainConfig without `total_steps` (a resumed run may
-    train longer), plus the task's full config."""
+    """What config.json holds: the TrainConfig without `total_steps` and `devices` (a resumed run may train longer,
+    on other devices), the task's full config, and under "runtime" (not compared at a resume) the batch layout."""
     d = cfg.to_dict()
     d.pop("total_steps")
+    d.pop("devices")
+    d.pop("time_limit")
     env = make_env(cfg.task, cfg.env)
-    return {"train": d, "task_config": dataclasses.asdict(env.config)}
+    return {"train": d, "task_config": dataclasses.asdict(env.config), "runtime": cfg.layout()}
 
 
 def train(
@@ -834,6 +867,7 @@ def train(
         progress=progress,
         eval_fn=fns.evaluate if cfg.eval_every else None,
         eval_every=cfg.eval_every,
+        time_limit_s=cfg.time_limit,
     )
 
 
@@ -992,7 +1026,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     keys = ("units", "episodes", "success_rate", "return", "dense_return", "episode_length")
     summary = {k: result.metrics.get(k) for k in keys}
-    print(json.dumps({"run_dir": str(result.run_dir), "chunks": result.chunks, **summary}), flush=True)
+    info = {"run_dir": str(result.run_dir), "chunks": result.chunks, "stopped_early": result.stopped_early, **summary}
+    print(json.dumps(info), flush=True)
     return 0
 
 

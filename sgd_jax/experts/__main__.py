@@ -1,4 +1,4 @@
-"""CLI of the experts: `python -m sgd_jax.experts mpc --episodes 400 --out DIR [--preset tiny|default|paper]`."""
+"""CLI of the experts: `python -m sgd_jax.experts {mpc,train,export,rollout,sets} ...` (`--help` on each)."""
 
 from __future__ import annotations
 
@@ -59,7 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "mpc":
             return _run_mpc(args)
-        if args.command in ("train", "rollout"):
+        if args.command in ("train", "export", "rollout", "sets"):
             return rl.run_cli(args)
     except (ValueError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -5,6 +5,11 @@ such a policy "stopped much before convergence" (an early checkpoint: `checkpoin
 
     python -m sgd_jax.experts.rl train --task ant_target --preset paper --run-dir runs/expert-ant_target
     python -m sgd_jax.experts.rl rollout --run-dir runs/expert-ant_target --episodes 250 [--checkpoint STEP] [--sample]
+    python -m sgd_jax.experts.rl export --run-dir runs/expert-ant_target --out sgd_jax/experts/params/ant_target
+    python -m sgd_jax.experts.rl sets --out sets        # every paper set from the committed policies, in minutes
+
+ball_maze experts act on states (`obs_type="state"`, 6 numbers) unless told otherwise: its sets store states, and
+the pixel frames are a pure function of them (`BallMaze.render_pixels(xy)`), as for the MPC set.
 
 A trajectory holds the (s_t, a_t) pairs of one episode of seed 0's policy (obs, action as the env received it,
 `xy = env.planar_position`, `ring` where the task has `info["ring"]`), with the sparse return and success per
@@ -40,6 +45,8 @@ def train_expert(
     """
     from sgd_jax import train
 
+    if task == "ball_maze":
+        sections = {**sections, "env": {"obs_type": "state", **sections.get("env", {})}}
     cfg = train.make_config(task, "dense", preset, **sections)
     run_dir = Path(run_dir or f"runs/expert-{task}-{preset}")
     return train.train(cfg, run_dir, resume=resume, progress=progress)
@@ -61,6 +68,203 @@ def _episodes_of(result: Any, n: int) -> list[dict[str, Any]]:
     return out
 
 
+PARAMS_DIR = Path(__file__).parent / "params"
+"""The committed expert policies: `NAME.msgpack` (parameters and observation statistics of one seed) beside
+`NAME.json` (the run's TrainConfig and where the policy came from)."""
+
+PAPER_SETS = {
+    # set name: (committed policy, episodes), as the paper's experiments use them
+    "ant_target": ("ant_target", 250),
+    "ant_maze_optimal": ("ant_maze", 400),
+    "ant_maze_suboptimal": ("ant_maze_early", 400),
+    "ball_maze_rl": ("ball_maze", 400),
+}
+"""The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Policy:
+    """One seed's trained policy: what a rollout needs and nothing else (no optimiser or env state)."""
+
+    cfg: Any
+    """The run's `sgd_jax.train.TrainConfig` (task, env overrides, network)."""
+    params: Any
+    """Actor-critic parameters (one seed)."""
+    obs_stats: Any
+    """Observation normaliser statistics (one seed), `sgd_jax.a2c.RunningStats`."""
+    meta: dict
+    """Provenance: run dir, checkpoint step, env steps trained, the evaluation at export."""
+
+
+def _one_seed_template(fns: Any) -> tuple[Any, Any]:
+    """Abstract (params, obs_stats) of one seed of `fns`' TrainState."""
+    import jax
+
+    abstract = jax.eval_shape(fns.init, jax.random.PRNGKey(0))
+    one = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), (abstract.params, abstract.obs_stats))
+    return one
+
+
+def policy_from_run(run_dir: str | os.PathLike[str], checkpoint: int | str | None = None, seed_index: int = 0):
+    """The `Policy` of seed `seed_index` at a checkpoint (latest, "best" or a step) of a training run."""
+    import jax
+
+    from sgd_jax import evaluate
+
+    cfg, _, state, step = evaluate.load_run(run_dir, checkpoint)
+    if not 0 <= seed_index < cfg.seeds:
+        raise ValueError(f"seed_index must be in [0, {cfg.seeds}), got {seed_index}")
+    one = jax.device_get(jax.tree.map(lambda x: x[seed_index], (state.params, state.obs_stats)))
+    meta = {"run_dir": str(Path(run_dir).absolute()), "step": int(step), "seed_index": seed_index}
+    return Policy(cfg=cfg, params=one[0], obs_stats=one[1], meta=meta)
+
+
+def save_policy(policy: Policy, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+    """Writes `PATH.msgpack` (flax-serialised params and obs stats) and `PATH.json` (config, provenance).
+
+    `path` may end in `.msgpack` or have no suffix. Both files are written to temporaries and renamed, so a failure
+    leaves no half-written policy. Returns the `.msgpack` path.
+    """
+    from flax import serialization
+
+    target = Path(path)
+    if target.suffix == ".msgpack":
+        target = target.with_suffix("")
+    blob, meta = target.with_name(target.name + ".msgpack"), target.with_name(target.name + ".json")
+    if not overwrite and (blob.exists() or meta.exists()):
+        raise FileExistsError(f"{blob}: a policy exists there; pass overwrite=True (--overwrite) to replace it")
+    blob.parent.mkdir(parents=True, exist_ok=True)
+    data = serialization.to_bytes({"params": policy.params, "obs_stats": policy.obs_stats})
+    text = json.dumps({"config": policy.cfg.to_dict(), "meta": policy.meta}, indent=2, sort_keys=True) + "\n"
+    for final, payload in ((blob, data), (meta, text.encode())):
+        tmp = final.with_name(final.name + ".tmp")
+        tmp.write_bytes(payload)
+        os.replace(tmp, final)
+    return blob
+
+
+def resolve_policy_path(name_or_path: str | os.PathLike[str]) -> Path:
+    """A committed policy's name (`ant_target`, `ant_maze`, `ant_maze_early`, `ball_maze`) or a `.msgpack` path."""
+    text = str(name_or_path)
+    committed = PARAMS_DIR / f"{text}.msgpack"
+    if "/" not in text and not text.endswith(".msgpack"):
+        if not committed.is_file():
+            names = sorted(p.stem for p in PARAMS_DIR.glob("*.msgpack"))
+            raise ValueError(f"no committed expert policy {text!r}; committed: {', '.join(names) or 'none'}")
+        return committed
+    path = Path(text if text.endswith(".msgpack") else text + ".msgpack")
+    if not path.is_file():
+        raise ValueError(f"{path}: no such policy file")
+    return path
+
+
+def load_policy(name_or_path: str | os.PathLike[str]) -> Policy:
+    """Loads a policy written by `save_policy` (or a committed one by name), checking its shapes."""
+    import jax
+    from flax import serialization
+
+    from sgd_jax import train
+
+    blob = resolve_policy_path(name_or_path)
+    meta_path = blob.with_suffix(".json")
+    if not meta_path.is_file():
+        raise ValueError(f"{blob}: its config file {meta_path.name} is missing")
+    try:
+        info = json.loads(meta_path.read_text(encoding="utf-8"))
+        cfg = train.TrainConfig.from_dict(info["config"])
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ValueError(f"{meta_path}: not a policy config ({type(exc).__name__}: {exc})") from exc
+    fns, _ = train.build(cfg)
+    params_t, stats_t = _one_seed_template(fns)
+    try:
+        raw = serialization.msgpack_restore(blob.read_bytes())
+        params = serialization.from_state_dict(params_t, raw["params"])
+        stats = serialization.from_state_dict(stats_t, raw["obs_stats"])
+    except Exception as exc:  # noqa: BLE001 - msgpack and flax raise many types for a corrupt file
+        raise ValueError(f"{blob}: cannot read the policy ({type(exc).__name__}: {exc})") from exc
+    for got, want in ((params, params_t), (stats, stats_t)):
+        shapes = [tuple(jax.numpy.shape(x)) for x in jax.tree.leaves(got)]
+        if shapes != [x.shape for x in jax.tree.leaves(want)]:
+            raise ValueError(f"{blob}: parameter shapes do not match the network its config describes")
+    params = jax.tree.map(lambda x, t: jax.numpy.asarray(x, t.dtype), params, params_t)
+    stats = jax.tree.map(lambda x, t: jax.numpy.asarray(x, t.dtype), stats, stats_t)
+    return Policy(cfg=cfg, params=params, obs_stats=stats, meta=dict(info.get("meta", {})))
+
+
+def rollout_policy(
+    policy: Policy,
+    episodes: int,
+    key: Any,
+    *,
+    deterministic: bool = True,
+    batch_size: int = 64,
+    out: str | os.PathLike[str] | None = None,
+    overwrite: bool = False,
+):
+    """Records `episodes` episodes of `policy` as a `TrajectorySet` (saved to `out` when given).
+
+    Args:
+      policy: a `Policy` (`policy_from_run`, `load_policy`).
+      episodes: how many trajectories.
+      key: a raw PRNG key (episode starts, and the actions when sampled).
+      deterministic: the policy's mode (True) or samples from it.
+      batch_size: episodes simulated at once (bounds the device memory of the record).
+      out: where to save the set (nothing is written when None).
+      overwrite: replace an existing set at `out`.
+
+    Returns:
+      The set: fields obs, action, xy (and ring), sparse returns, success, dense returns in `extra`; its
+      `generator` records the policy's provenance, the success rate and the mean episode length.
+    """
+    import jax
+    import numpy as np
+
+    from sgd_jax import train, trajectories
+
+    if episodes <= 0 or batch_size <= 0:
+        raise ValueError(f"episodes and batch_size must be positive, got {episodes}, {batch_size}")
+    if out is not None and not overwrite and Path(out).exists():
+        raise FileExistsError(f"{out}: already exists; pass overwrite=True (--overwrite) to replace it")
+    fns, _ = train.build(policy.cfg)
+    batch = min(batch_size, episodes)
+    roll = jax.jit(
+        functools.partial(
+            train.policy_rollout, static=fns.static, num_episodes=batch, deterministic=deterministic, record=True
+        )
+    )
+    trajs, returns, success, dense = [], [], [], []
+    while len(trajs) < episodes:
+        key, sub = jax.random.split(key)
+        result = jax.device_get(roll(policy.params, policy.obs_stats, sub))
+        take = min(batch, episodes - len(trajs))
+        trajs += _episodes_of(result, take)
+        returns += [float(r) for r in result.sparse_return[:take]]
+        success += [bool(s) for s in result.success[:take]]
+        dense += [float(r) for r in result.dense_return[:take]]
+    task = fns.static.env.unwrapped
+    obs_shape = list(np.shape(trajs[0]["obs"])[1:])
+    tset = trajectories.TrajectorySet.from_list(
+        trajs,
+        task=policy.cfg.task,
+        task_config=dataclasses.asdict(task.config),
+        obs_spec={"shape": obs_shape, "dtype": "float32", "kind": "pixels" if len(obs_shape) == 3 else "state"},
+        generator={
+            "kind": "a2c",
+            "method": policy.cfg.method,
+            **policy.meta,
+            "deterministic": deterministic,
+            "success_rate": float(np.mean(success)),
+            "mean_length": float(np.mean([len(t["obs"]) for t in trajs])),
+        },
+        returns=returns,
+        success=success,
+        extra={"dense_returns": dense},
+    )
+    if out is not None:
+        trajectories.save(tset, out, overwrite=overwrite)
+    return tset
+
+
 def rollout_set(
     run_dir: str | os.PathLike[str],
     episodes: int,
@@ -73,71 +277,52 @@ def rollout_set(
     out: str | os.PathLike[str] | None = None,
     overwrite: bool = False,
 ):
-    """Records `episodes` episodes of a trained run's policy as a `TrajectorySet` and saves it.
+    """Records `episodes` episodes of a trained run's policy (seed `seed_index` at `checkpoint`: the latest by
+    default, "best", or a step) and saves the set to `out` (default `RUN_DIR/trajectories/step<STEP>-<mode>-<N>`).
+    See `rollout_policy` for the rest."""
+    policy = policy_from_run(run_dir, checkpoint, seed_index)
+    mode = "mode" if deterministic else "sampled"
+    default = Path(run_dir) / "trajectories" / f"step{policy.meta['step']}-{mode}-{episodes}"
+    target = Path(out) if out is not None else default
+    return rollout_policy(
+        policy, episodes, key, deterministic=deterministic, batch_size=batch_size, out=target, overwrite=overwrite
+    )
 
-    Args:
-      run_dir: the expert's run directory.
-      episodes: how many trajectories.
-      key: a raw PRNG key (episode starts, and the actions when sampled).
-      checkpoint: the checkpoint step (default the latest; "best" for the best).
-      deterministic: the policy's mode (True) or samples from it.
-      seed_index: which of the run's seeds acts.
-      batch_size: episodes simulated at once (bounds the device memory of the record).
-      out: where to save the set (default `RUN_DIR/trajectories/step<STEP>-<mode>-<episodes>`).
-      overwrite: replace an existing set at `out`.
 
-    Returns:
-      The set (also saved): fields obs, action, xy (and ring), sparse returns, success, dense returns in `extra`.
+def regenerate_sets(
+    out_dir: str | os.PathLike[str],
+    names: Sequence[str] | None = None,
+    *,
+    seed: int = 0,
+    episodes: int | None = None,
+    batch_size: int = 64,
+    overwrite: bool = False,
+) -> dict[str, dict]:
+    """Writes the paper's RL trajectory sets (`PAPER_SETS`) from the committed policies into `out_dir/NAME`.
+
+    `episodes` overrides every set's size (a quick look). Returns each set's summary (success rate, lengths).
     """
     import jax
-    import numpy as np
 
-    from sgd_jax import evaluate, train, trajectories
+    from sgd_jax.trajectories import summary
 
-    if episodes <= 0 or batch_size <= 0:
-        raise ValueError(f"episodes and batch_size must be positive, got {episodes}, {batch_size}")
-    cfg, fns, state, step = evaluate.load_run(run_dir, checkpoint)
-    if not 0 <= seed_index < cfg.seeds:
-        raise ValueError(f"seed_index must be in [0, {cfg.seeds}), got {seed_index}")
-    one_seed = jax.tree.map(lambda x: x[seed_index], state)
-    batch = min(batch_size, episodes)
-    roll = jax.jit(
-        functools.partial(
-            train.policy_rollout, static=fns.static, num_episodes=batch, deterministic=deterministic, record=True
-        )
-    )
-    trajs, returns, success, dense = [], [], [], []
-    while len(trajs) < episodes:
-        key, sub = jax.random.split(key)
-        result = jax.device_get(roll(one_seed.params, one_seed.obs_stats, sub))
-        take = min(batch, episodes - len(trajs))
-        trajs += _episodes_of(result, take)
-        returns += [float(r) for r in result.sparse_return[:take]]
-        success += [bool(s) for s in result.success[:take]]
-        dense += [float(r) for r in result.dense_return[:take]]
-    task = fns.static.env.unwrapped
-    obs_shape = list(np.shape(trajs[0]["obs"])[1:])
-    tset = trajectories.TrajectorySet.from_list(
-        trajs,
-        task=cfg.task,
-        task_config=dataclasses.asdict(task.config),
-        obs_spec={"shape": obs_shape, "dtype": "float32", "kind": "pixels" if len(obs_shape) == 3 else "state"},
-        generator={
-            "kind": "a2c",
-            "method": cfg.method,
-            "run_dir": str(Path(run_dir).absolute()),
-            "step": step,
-            "deterministic": deterministic,
-            "seed_index": seed_index,
-        },
-        returns=returns,
-        success=success,
-        extra={"dense_returns": dense},
-    )
-    mode = "mode" if deterministic else "sampled"
-    target = Path(out) if out is not None else Path(run_dir) / "trajectories" / f"step{step}-{mode}-{episodes}"
-    trajectories.save(tset, target, overwrite=overwrite)
-    return tset
+    names = list(PAPER_SETS) if not names else list(names)
+    unknown = [n for n in names if n not in PAPER_SETS]
+    if unknown:
+        raise ValueError(f"unknown set(s) {unknown}; valid: {', '.join(PAPER_SETS)}")
+    if episodes is not None and episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    out = {}
+    for i, name in enumerate(names):
+        policy_name, count = PAPER_SETS[name]
+        policy = load_policy(policy_name)
+        key = jax.random.fold_in(jax.random.PRNGKey(seed), i)
+        target = Path(out_dir) / name
+        tset = rollout_policy(policy, episodes or count, key, batch_size=batch_size, out=target, overwrite=overwrite)
+        out[name] = {"policy": policy_name, "out": str(target), **summary(tset)}
+        out[name].pop("fields", None)
+        print(json.dumps({name: out[name]}), file=sys.stderr, flush=True)
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -149,56 +334,141 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def add_cli(sub: Any) -> None:
-    """Adds the `train` and `rollout` subcommands to an argparse subparsers object (for `sgd_jax.experts`)."""
+    """Adds the `train`, `export`, `rollout` and `sets` subcommands to an argparse subparsers object."""
     p = sub.add_parser("train", help="train a dense-reward A2C expert through sgd_jax.train")
     p.add_argument("--task", required=True, help="task name")
     p.add_argument("--preset", default="default", choices=("tiny", "default", "paper"), help="size preset")
     p.add_argument("--run-dir", default=None, help="run directory (default runs/expert-TASK-PRESET)")
     p.add_argument("--seeds", type=int, default=1, help="independent seeds (vmapped)")
     p.add_argument("--total-steps", type=int, default=None, help="env steps summed over envs and seeds")
+    p.add_argument("--devices", type=int, default=None, help="devices to shard the envs over (default: all)")
+    p.add_argument("--keep-checkpoints", type=int, default=None, help="latest checkpoints kept (besides the best)")
+    p.add_argument("--time-limit", type=float, default=None, help="stop with a checkpoint after this many seconds")
     p.add_argument("--resume", action="store_true", help="continue the run from its last checkpoint")
-    r = sub.add_parser("rollout", help="record a trajectory set from a trained expert")
-    r.add_argument("--run-dir", required=True, help="the expert's run directory")
+    e = sub.add_parser("export", help="write a trained run's policy (params + obs stats, small) for rollouts")
+    e.add_argument("--run-dir", required=True, help="the expert's run directory")
+    e.add_argument("--checkpoint", default=None, help="checkpoint step, 'latest' (default) or 'best'")
+    e.add_argument("--out", required=True, help="policy path (NAME.msgpack and NAME.json are written)")
+    e.add_argument("--eval-episodes", type=int, default=64, help="episodes of the evaluation recorded with it")
+    e.add_argument("--overwrite", action="store_true", help="replace an existing policy")
+    r = sub.add_parser("rollout", help="record a trajectory set from a trained run or an exported policy")
+    src = r.add_mutually_exclusive_group(required=True)
+    src.add_argument("--run-dir", help="the expert's run directory")
+    src.add_argument("--policy", help="an exported policy: a committed name (ant_target, ...) or a .msgpack path")
     r.add_argument("--episodes", type=int, required=True, help="number of trajectories")
-    r.add_argument("--checkpoint", default=None, help="checkpoint step, 'latest' (default) or 'best'")
+    r.add_argument("--checkpoint", default=None, help="with --run-dir: checkpoint step, 'latest' (default), 'best'")
     r.add_argument("--sample", action="store_true", help="sample actions instead of the policy's mode")
     r.add_argument("--seed", type=int, default=0, help="PRNG seed")
     r.add_argument("--out", default=None, help="trajectory-set directory (default RUN_DIR/trajectories/...)")
+    r.add_argument("--batch-size", type=int, default=64, help="episodes simulated at once")
     r.add_argument("--overwrite", action="store_true", help="replace an existing set at --out")
+    s = sub.add_parser("sets", help="regenerate the paper's RL trajectory sets from the committed policies")
+    s.add_argument("--out", required=True, help="directory; each set goes to OUT/NAME")
+    s.add_argument("--names", nargs="+", default=None, help=f"sets to write (default all: {', '.join(PAPER_SETS)})")
+    s.add_argument("--episodes", type=int, default=None, help="trajectories per set (default: the paper's)")
+    s.add_argument("--seed", type=int, default=0, help="PRNG seed")
+    s.add_argument("--batch-size", type=int, default=64, help="episodes simulated at once")
+    s.add_argument("--overwrite", action="store_true", help="replace existing sets")
+
+
+def _export(args: argparse.Namespace) -> dict:
+    import jax
+
+    from sgd_jax import evaluate, train
+
+    policy = policy_from_run(args.run_dir, args.checkpoint)
+    fns, _ = train.build(policy.cfg)
+    one = jax.tree.map(lambda x: x[None], (policy.params, policy.obs_stats))
+    keys = jax.random.split(jax.random.PRNGKey(policy.cfg.seed + 104729), 1)
+    result = evaluate.rollout_fn(fns, args.eval_episodes)(one[0], one[1], keys)
+    stats = train.summarise_eval(result)
+    metrics = [line for line in _read_metrics(args.run_dir) if line.get("units", 0) <= policy.meta["step"]]
+    meta = {**policy.meta, "env_steps": policy.meta["step"], "eval": stats}
+    if metrics:
+        meta["wall_time_s"] = metrics[-1].get("wall_time")
+    path = save_policy(dataclasses.replace(policy, meta=meta), args.out, overwrite=args.overwrite)
+    return {"policy": str(path), **meta}
+
+
+def _read_metrics(run_dir: str) -> list[dict]:
+    from sgd_jax import loop
+
+    try:
+        return loop.read_metrics(run_dir)
+    except (OSError, ValueError):
+        return []
 
 
 def run_cli(args: argparse.Namespace) -> int:
-    """Runs a parsed `train` or `rollout` subcommand."""
+    """Runs a parsed `train`, `export`, `rollout` or `sets` subcommand."""
     try:
         if args.command == "train":
             train_section = {"seeds": args.seeds}
             if args.total_steps is not None:
                 train_section["total_steps"] = args.total_steps
+            if args.devices is not None:
+                train_section["devices"] = args.devices
+            if args.time_limit is not None:
+                train_section["time_limit"] = args.time_limit
+            if args.keep_checkpoints is not None:
+                train_section["keep_checkpoints"] = args.keep_checkpoints
             result = train_expert(args.task, args.preset, args.run_dir, resume=args.resume, train=train_section)
             print(
                 json.dumps(
                     {
                         "run_dir": str(result.run_dir),
                         "units": result.units,
+                        "stopped_early": result.stopped_early,
                         **{k: result.metrics.get(k) for k in ("success_rate", "return", "dense_return")},
                     }
                 )
             )
             return 0
+        if args.command == "export":
+            print(json.dumps(_export(args), indent=2))
+            return 0
+        if args.command == "sets":
+            result = regenerate_sets(
+                args.out,
+                args.names,
+                seed=args.seed,
+                episodes=args.episodes,
+                batch_size=args.batch_size,
+                overwrite=args.overwrite,
+            )
+            print(json.dumps(result, indent=2))
+            return 0
         import jax
 
         from sgd_jax.trajectories import summary
 
-        tset = rollout_set(
-            args.run_dir,
-            args.episodes,
-            jax.random.PRNGKey(args.seed),
-            args.checkpoint,
-            deterministic=not args.sample,
-            out=args.out,
-            overwrite=args.overwrite,
-        )
-        print(json.dumps(summary(tset), indent=2))
+        key = jax.random.PRNGKey(args.seed)
+        if args.policy is not None:
+            if args.out is None:
+                raise ValueError("--out is required with --policy")
+            tset = rollout_policy(
+                load_policy(args.policy),
+                args.episodes,
+                key,
+                deterministic=not args.sample,
+                batch_size=args.batch_size,
+                out=args.out,
+                overwrite=args.overwrite,
+            )
+        else:
+            tset = rollout_set(
+                args.run_dir,
+                args.episodes,
+                key,
+                args.checkpoint,
+                deterministic=not args.sample,
+                batch_size=args.batch_size,
+                out=args.out,
+                overwrite=args.overwrite,
+            )
+        info = summary(tset)
+        info.pop("fields", None)
+        print(json.dumps({**info, "mean_length": tset.generator["mean_length"]}, indent=2))
         return 0
     except (ValueError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
