@@ -406,10 +406,11 @@ def run(
             state, line = _chunk_line(learner, state, chunk, units, eval_fn, eval_every)
             chunk_s = time.perf_counter() - t_start
             line["wall_time"], line["units_per_s"] = elapsed + chunk_s, learner.units_per_chunk / chunk_s
+            if time_limit_s and time.perf_counter() - t_call >= time_limit_s and units < total_units:
+                line["stopped_by_time_limit"] = True
             out.record(line)
             stopped = learner.should_stop is not None and bool(learner.should_stop(state, line))
-            if time_limit_s and time.perf_counter() - t_call >= time_limit_s and units < total_units:
-                stopped = line["stopped_by_time_limit"] = True
+            stopped = stopped or bool(line.get("stopped_by_time_limit"))
             last = units >= total_units or stopped
             if best.improves(line) or last or chunk % checkpoint_every == 0:
                 out.checkpoint(state, line)

@@ -1,0 +1,102 @@
+"""Exported expert policies (params + obs stats): export, load, rollout from them, bad files; the time limit."""
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from sgd_jax import loop, train
+from sgd_jax.experts import __main__ as experts_cli
+from sgd_jax.experts import rl
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A tiny point_mass dense run stopped by its time limit after one chunk, then resumed to the end."""
+    run = tmp_path_factory.mktemp("expert") / "run"
+    argv = ["train", "--task", "point_mass", "--preset", "tiny", "--run-dir", str(run)]
+    jax.config.update("jax_disable_jit", False)
+    try:
+        assert experts_cli.main(argv + ["--time-limit", "1e-9"]) == 0
+        first = loop.read_metrics(run)
+        assert experts_cli.main(argv + ["--resume"]) == 0
+    finally:
+        jax.config.update("jax_disable_jit", True)
+    return run, first
+
+
+@pytest.mark.jit
+def test_time_limit_stops_with_a_checkpoint_and_resume_matches_an_uninterrupted_run(tiny_run, tmp_path):
+    run, first = tiny_run
+    assert len(first) == 1 and first[0]["stopped_by_time_limit"] is True
+    resumed = loop.read_metrics(run)
+    assert [line["units"] for line in resumed] == [200, 400, 600, 800]
+    straight = tmp_path / "straight"
+    assert (
+        train.main(
+            ["--task", "point_mass", "--method", "dense", "--preset", "tiny", "--run-dir", str(straight), "--quiet"]
+        )
+        == 0
+    )
+    assert loop.read_metrics(straight)[-1]["loss/total"] == resumed[-1]["loss/total"]
+    assert json.loads((run / "config.json").read_text())["runtime"]["devices"] == 1
+    with pytest.raises(ValueError, match="time_limit"):
+        train.make_config("point_mass", "dense", "tiny", train={"time_limit": -1.0})
+
+
+@pytest.mark.jit
+def test_export_load_rollout_round_trip(tiny_run, tmp_path, capsys):
+    run, _ = tiny_run
+    out = tmp_path / "policies" / "pm"
+    assert experts_cli.main(["export", "--run-dir", str(run), "--out", str(out), "--eval-episodes", "4"]) == 0
+    exported = json.loads(capsys.readouterr().out)
+    assert exported["step"] == 800 and exported["eval"]["episodes"] == 4
+    assert (out.parent / "pm.msgpack").stat().st_size < 100_000 and (out.parent / "pm.json").is_file()
+
+    policy = rl.load_policy(out.parent / "pm.msgpack")
+    from_run = rl.policy_from_run(run)
+    for a, b in zip(
+        jax.tree.leaves((policy.params, policy.obs_stats)),
+        jax.tree.leaves((from_run.params, from_run.obs_stats)),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert policy.cfg == from_run.cfg and policy.meta["env_steps"] == 800
+
+    key = jax.random.PRNGKey(3)
+    a = rl.rollout_policy(policy, 3, key, batch_size=2)
+    b = rl.rollout_set(run, 3, key, batch_size=2, out=tmp_path / "from_run")
+    np.testing.assert_array_equal(a.fields["obs"], b.fields["obs"])
+    assert a.generator["success_rate"] == float(np.mean(a.success)) and a.generator["mean_length"] > 0
+
+    sets = tmp_path / "set"
+    argv = ["rollout", "--policy", str(out.parent / "pm.msgpack"), "--episodes", "2", "--out", str(sets)]
+    assert experts_cli.main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["num_trajectories"] == 2
+    assert experts_cli.main(argv) == 2  # exists: refused, nothing replaced
+    assert "already exists" in capsys.readouterr().err
+    with pytest.raises(FileExistsError):
+        rl.save_policy(policy, out)
+
+
+def test_bad_policy_files_fail_clearly(tmp_path, capsys):
+    with pytest.raises(ValueError, match="no committed expert policy 'nope'"):
+        rl.load_policy("nope")
+    with pytest.raises(ValueError, match="no such policy file"):
+        rl.load_policy(tmp_path / "missing.msgpack")
+    blob = tmp_path / "bad.msgpack"
+    blob.write_bytes(b"not msgpack at all")
+    with pytest.raises(ValueError, match="config file bad.json is missing"):
+        rl.load_policy(blob)
+    (tmp_path / "bad.json").write_text("{broken")
+    with pytest.raises(ValueError, match="not a policy config"):
+        rl.load_policy(blob)
+    cfg = train.make_config("point_mass", "dense", "tiny")
+    (tmp_path / "bad.json").write_text(json.dumps({"config": cfg.to_dict(), "meta": {}}))
+    with pytest.raises(ValueError, match="cannot read the policy"):
+        rl.load_policy(blob)
+    assert experts_cli.main(["rollout", "--policy", str(blob), "--episodes", "1", "--out", str(tmp_path / "s")]) == 2
+    assert "cannot read the policy" in capsys.readouterr().err and not (tmp_path / "s").exists()
+    with pytest.raises(ValueError, match="unknown set"):
+        rl.regenerate_sets(tmp_path / "sets", ["nope"])
