@@ -5,6 +5,7 @@ Four env-steps/s figures, each after its compilation (reported apart), side by s
 * `raw`: uniformly random actions through the same training wrappers (`envs_mjx.wrappers.wrap_for_training`, the
   same reset mode), structured as our chunk is (`updates_per_chunk` x `unroll` steps in one jitted scan): the
   ceiling of any learner on this env;
+* `a2c_rollout`: the chunk's acting alone (policy forward, sampling, env step, transition record; no update);
 * `a2c_chunk`: our jitted A2C chunk alone (`sgd_jax.train.make_train(...).chunk`), called back to back;
 * `a2c_loop`: the real loop (`sgd_jax.loop.run`: metrics to the host every chunk, metrics.jsonl, TensorBoard, a
   final checkpoint), the median of its per-chunk units/s after the first chunk;
@@ -20,7 +21,8 @@ For a fair comparison our A2C uses brax PPO's network sizes here (policy 32x4, v
     python benchmarks/train_throughput.py ... --contenders raw,a2c_chunk                           # a subset
 
 Writes a JSON (`--out`, default `benchmarks/results/train_throughput_<device>_<task>_<envs>.json`: device name,
-versions, settings, every rate and ratio) and prints a table to stderr.
+versions, settings, every rate and ratio, and `time_per_million_env_steps_s`: the chunk's time split into env,
+acting, learning update and host loop, by differences of the measured rates) and prints a table to stderr.
 """
 
 from __future__ import annotations
@@ -143,6 +145,27 @@ def bench_a2c_chunk(cfg: train.TrainConfig, n_calls: int) -> dict:
     }
 
 
+def _rollout_chunk(state, key, *, fns, updates):
+    """`updates` policy rollouts (one seed, no update): the chunk without its learning step."""
+
+    def body(carry, k):
+        carry, _, _ = train.rollout(carry, k, static=fns.static)
+        return carry, None
+
+    state, _ = jax.lax.scan(body, state, jax.random.split(key, updates))
+    return state
+
+
+def bench_a2c_rollout(cfg: train.TrainConfig, n_calls: int) -> dict:
+    """The chunk's acting part alone: policy forward + sampling + env step + transition record, no update."""
+    fns, _ = train.build(cfg)
+    state = jax.tree.map(lambda x: x[0], jax.block_until_ready(fns.init(jax.random.PRNGKey(0))))
+    fn = jax.jit(functools.partial(_rollout_chunk, fns=fns, updates=cfg.updates_per_chunk))
+    key = jax.random.PRNGKey(1)
+    first, per_call, _ = _timed_calls(lambda s: fn(s, key), state, n_calls)
+    return {"env_steps_per_s": fns.units_per_chunk / per_call, "compile_s": first - per_call, "calls": n_calls}
+
+
 def bench_a2c_loop(cfg: train.TrainConfig, n_chunks: int) -> dict:
     cfg = dataclasses.replace(cfg, total_steps=cfg.units_per_chunk * n_chunks, checkpoint_every=10**9, best_metric="")
     with tempfile.TemporaryDirectory() as tmp:
@@ -222,7 +245,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--updates-per-chunk", type=int, default=20, help="A2C updates per jitted chunk")
     parser.add_argument("--steps", type=int, default=20_000_000, help="env steps measured per contender (at least)")
     parser.add_argument("--reset-mode", default="pool", choices=train.RESET_MODES, help="our wrappers' reset mode")
-    parser.add_argument("--contenders", default="raw,a2c_chunk,a2c_loop,brax_ppo", help="comma-separated subset to run")
+    parser.add_argument(
+        "--contenders", default="raw,a2c_rollout,a2c_chunk,a2c_loop,brax_ppo", help="comma-separated subset to run"
+    )
     parser.add_argument("--out", default=None, help="output JSON path")
     args = parser.parse_args(argv)
 
@@ -257,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     log(f"device {result['device']} ({result['backend']}), {args.task}, {args.num_envs} envs, unroll {args.unroll}")
     runners = {
         "raw": lambda: bench_raw(cfg, task, n_calls),
+        "a2c_rollout": lambda: bench_a2c_rollout(cfg, n_calls),
         "a2c_chunk": lambda: bench_a2c_chunk(cfg, n_calls),
         "a2c_loop": lambda: bench_a2c_loop(cfg, n_calls + 1),
         "brax_ppo": lambda: bench_brax_ppo(task, args.num_envs, args.unroll, args.steps),
@@ -273,6 +299,17 @@ def main(argv: list[str] | None = None) -> int:
         for b in ("raw", "brax_ppo")
         if a in rates and b in rates
     }
+    if {"raw", "a2c_rollout", "a2c_chunk", "a2c_loop"} <= set(rates):
+        # Where a chunk's time goes, from the measured rates (seconds per million env steps).
+        per_m = {name: 1e6 / rates[name] for name in ("raw", "a2c_rollout", "a2c_chunk", "a2c_loop")}
+        result["time_per_million_env_steps_s"] = {
+            "env_and_wrappers": per_m["raw"],
+            "policy_acting": per_m["a2c_rollout"] - per_m["raw"],
+            "learning_update": per_m["a2c_chunk"] - per_m["a2c_rollout"],
+            "host_loop": per_m["a2c_loop"] - per_m["a2c_chunk"],
+            "total": per_m["a2c_loop"],
+        }
+        log(json.dumps(result["time_per_million_env_steps_s"], indent=1))
     log(json.dumps(result["ratios"], indent=1))
     kind = result["device"].replace(" ", "_").lower()
     out = Path(
