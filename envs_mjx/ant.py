@@ -214,6 +214,10 @@ class AntConfig:
     """Dense reward: reward per step while healthy (brax ant's 1.0)."""
     progress_weight: float = 1.0
     """Dense reward: weight of the progress term (m/s toward the goal)."""
+    success_reward: float = 200.0
+    """Dense reward: bonus on the step that reaches the goal (which ends the episode). Without it the healthy reward
+    pays an expert to stay alive short of the goal: at the A2C discount 0.99 staying on is worth up to
+    healthy_reward / (1 - 0.99) = 100, so the bonus is twice that."""
     healthy_z_range: tuple[float, float] = (0.2, 1.0)
     """The episode ends (a failure) when the torso height leaves this range (m), as in brax's ant."""
     reset_noise_scale: float = 0.1
@@ -280,7 +284,7 @@ class _AntTask(MjxTask):
 
     def _metric_names(self) -> tuple[str, ...]:
         return (
-            "dense_reward", "reward_progress", "reward_healthy", "reward_ctrl",
+            "dense_reward", "reward_progress", "reward_healthy", "reward_ctrl", "reward_success",
             "success", "unhealthy", "nan", "distance", "x", "y",
         )  # fmt: skip
 
@@ -303,7 +307,8 @@ class _AntTask(MjxTask):
         r_progress = cfg.progress_weight * progress
         r_healthy = cfg.healthy_reward * jp.ones(())
         r_ctrl = -cfg.ctrl_cost_weight * jp.sum(jp.square(action))
-        dense = r_progress + r_healthy + r_ctrl
+        r_success = cfg.success_reward * success.astype(jp.float32)
+        dense = r_progress + r_healthy + r_ctrl + r_success
 
         obs = self._get_obs(ps)
         obs = jp.where(finite, obs, jp.zeros_like(obs))
@@ -314,6 +319,7 @@ class _AntTask(MjxTask):
             reward_progress=jp.where(finite, r_progress, 0.0),
             reward_healthy=r_healthy,
             reward_ctrl=r_ctrl,
+            reward_success=r_success,
             success=success.astype(jp.float32),
             unhealthy=(~healthy).astype(jp.float32),
             nan=(~finite).astype(jp.float32),
@@ -364,7 +370,8 @@ class AntTarget(_AntTask):
     """The ant walks from a random point of a 45-degree arc of a 5 m circle to the circle's centre.
 
     Sparse reward +1 (and termination) within `success_radius` of the centre. Dense reward (for experts, in
-    `metrics`): `progress_weight` * (decrease of the distance to the target) / dt + healthy - ctrl cost.
+    `metrics`): `progress_weight` * (decrease of the distance to the target) / dt + healthy - ctrl cost
+    + `success_reward` on reaching it.
     """
 
     def __init__(self, config: AntTargetConfig | None = None):

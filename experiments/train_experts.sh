@@ -30,8 +30,8 @@ for task in $TASKS; do
   echo "== $task: training (preset $PRESET, time limit ${limit}s)" >&2
   python -m sgd_jax.experts train --task "$task" --preset "$PRESET" --run-dir "$run" \
     --time-limit "$limit" --keep-checkpoints "$keep"
-  echo "== $task: exporting the best checkpoint" >&2
-  python -m sgd_jax.experts export --run-dir "$run" --checkpoint best --out "$POLICIES/$task" --overwrite
+  echo "== $task: exporting the latest checkpoint" >&2
+  python -m sgd_jax.experts export --run-dir "$run" --out "$POLICIES/$task" --overwrite
   if [[ " $EARLY " == *" $task "* ]]; then
     saved=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n)
     for want in $EARLY_STEPS; do

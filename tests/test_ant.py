@@ -108,8 +108,9 @@ def test_observation_layout(task):
     s0, s1 = roll["states"][0], roll["states"][1]
     assert float(s0.reward) == 0.0 and float(s1.reward) == 0.0
     assert set(s0.metrics) == set(s1.metrics)
-    assert {"dense_reward", "reward_progress", "reward_healthy", "reward_ctrl", "success"} <= set(s1.metrics)
-    total = sum(float(s1.metrics[k]) for k in ("reward_progress", "reward_healthy", "reward_ctrl"))
+    terms = ("reward_progress", "reward_healthy", "reward_ctrl", "reward_success")
+    assert {"dense_reward", "success", *terms} <= set(s1.metrics)
+    total = sum(float(s1.metrics[k]) for k in terms)
     assert math.isclose(float(s1.metrics["dense_reward"]), total, rel_tol=1e-5, abs_tol=1e-6)
 
 
@@ -197,6 +198,8 @@ def test_success_failure_and_nan_terminals(task):
     np.testing.assert_array_equal(out.done, [1.0, 1.0, 1.0, 0.0])
     np.testing.assert_array_equal(out.metrics["success"], [1.0, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(out.metrics["nan"], [0.0, 0.0, 1.0, 0.0])
+    # Reaching the goal pays the dense success bonus (else the healthy reward would pay to stay short of it).
+    np.testing.assert_array_equal(out.metrics["reward_success"], [env.config.success_reward, 0.0, 0.0, 0.0])
     assert np.all(np.isfinite(out.obs)) and np.all(np.isfinite(out.metrics["dense_reward"]))
 
 

@@ -47,6 +47,9 @@ def train_expert(
 
     if task == "ball_maze":
         sections = {**sections, "env": {"obs_type": "state", **sections.get("env", {})}}
+    # An expert is for succeeding: keep the checkpoint of the best success rate (the dense return also grows with
+    # time survived, so its best need not succeed most).
+    sections = {**sections, "train": {"best_metric": "success_rate", **sections.get("train", {})}}
     cfg = train.make_config(task, "dense", preset, **sections)
     run_dir = Path(run_dir or f"runs/expert-{task}-{preset}")
     return train.train(cfg, run_dir, resume=resume, progress=progress)
