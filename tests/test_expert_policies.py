@@ -69,6 +69,11 @@ def test_export_load_rollout_round_trip(tiny_run, tmp_path, capsys):
     b = rl.rollout_set(run, 3, key, batch_size=2, out=tmp_path / "from_run")
     np.testing.assert_array_equal(a.fields["obs"], b.fields["obs"])
     assert a.generator["success_rate"] == float(np.mean(a.success)) and a.generator["mean_length"] > 0
+    only = rl.rollout_policy(policy, 3, key, deterministic=False, batch_size=2, successful_only=True)
+    assert only.num_trajectories == 3 and all(only.success) and only.generator["episodes_attempted"] >= 4
+    assert 0.0 < only.generator["policy_success_rate"] <= 1.0
+    with pytest.raises(ValueError, match="successful ones not reached"):
+        rl.rollout_policy(policy, 3, key, batch_size=2, successful_only=True, max_attempts=0)
 
     sets = tmp_path / "set"
     argv = ["rollout", "--policy", str(out.parent / "pm.msgpack"), "--episodes", "2", "--out", str(sets)]

@@ -82,7 +82,9 @@ PAPER_SETS = {
     "ant_maze_suboptimal": ("ant_maze_early", 400),
     "ball_maze_rl": ("ball_maze", 400),
 }
-"""The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s)."""
+"""The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s): actions
+sampled from each policy (as A3C acts), successful episodes only; the policy's own success rate over every episode
+drawn is in each set's `generator["policy_success_rate"]`."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -201,6 +203,8 @@ def rollout_policy(
     *,
     deterministic: bool = True,
     batch_size: int = 64,
+    successful_only: bool = False,
+    max_attempts: int | None = None,
     out: str | os.PathLike[str] | None = None,
     overwrite: bool = False,
 ):
@@ -212,6 +216,9 @@ def rollout_policy(
       key: a raw PRNG key (episode starts, and the actions when sampled).
       deterministic: the policy's mode (True) or samples from it.
       batch_size: episodes simulated at once (bounds the device memory of the record).
+      successful_only: keep only episodes that reach the goal (sub-goal discovery aligns every trajectory's last
+        state with the last sub-goal), drawing batches until `episodes` are kept.
+      max_attempts: with `successful_only`, give up (ValueError) after this many episodes (default 20 x episodes).
       out: where to save the set (nothing is written when None).
       overwrite: replace an existing set at `out`.
 
@@ -235,15 +242,25 @@ def rollout_policy(
             train.policy_rollout, static=fns.static, num_episodes=batch, deterministic=deterministic, record=True
         )
     )
+    limit = max_attempts if max_attempts is not None else 20 * episodes
     trajs, returns, success, dense = [], [], [], []
+    attempted = attempted_success = 0
     while len(trajs) < episodes:
+        if successful_only and attempted >= limit:
+            raise ValueError(
+                f"only {len(trajs)} of {attempted} episodes succeeded (policy success rate "
+                f"{attempted_success / max(attempted, 1):.3f}); {episodes} successful ones not reached in {limit}"
+            )
         key, sub = jax.random.split(key)
         result = jax.device_get(roll(policy.params, policy.obs_stats, sub))
-        take = min(batch, episodes - len(trajs))
-        trajs += _episodes_of(result, take)
-        returns += [float(r) for r in result.sparse_return[:take]]
-        success += [bool(s) for s in result.success[:take]]
-        dense += [float(r) for r in result.dense_return[:take]]
+        keep = [i for i in range(batch) if not successful_only or bool(result.success[i])]
+        attempted, attempted_success = attempted + batch, attempted_success + int(np.sum(result.success))
+        keep = keep[: episodes - len(trajs)]
+        episodes_now = _episodes_of(result, batch)
+        trajs += [episodes_now[i] for i in keep]
+        returns += [float(result.sparse_return[i]) for i in keep]
+        success += [bool(result.success[i]) for i in keep]
+        dense += [float(result.dense_return[i]) for i in keep]
     task = fns.static.env.unwrapped
     obs_shape = list(np.shape(trajs[0]["obs"])[1:])
     tset = trajectories.TrajectorySet.from_list(
@@ -256,6 +273,9 @@ def rollout_policy(
             "method": policy.cfg.method,
             **policy.meta,
             "deterministic": deterministic,
+            "successful_only": successful_only,
+            "episodes_attempted": attempted,
+            "policy_success_rate": attempted_success / attempted,
             "success_rate": float(np.mean(success)),
             "mean_length": float(np.mean([len(t["obs"]) for t in trajs])),
         },
@@ -321,7 +341,16 @@ def regenerate_sets(
         policy = load_policy(policy_name)
         key = jax.random.fold_in(jax.random.PRNGKey(seed), i)
         target = Path(out_dir) / name
-        tset = rollout_policy(policy, episodes or count, key, batch_size=batch_size, out=target, overwrite=overwrite)
+        tset = rollout_policy(
+            policy,
+            episodes or count,
+            key,
+            deterministic=False,
+            successful_only=True,
+            batch_size=batch_size,
+            out=target,
+            overwrite=overwrite,
+        )
         out[name] = {"policy": policy_name, "out": str(target), **summary(tset)}
         out[name].pop("fields", None)
         print(json.dumps({name: out[name]}), file=sys.stderr, flush=True)
@@ -364,6 +393,7 @@ def add_cli(sub: Any) -> None:
     r.add_argument("--seed", type=int, default=0, help="PRNG seed")
     r.add_argument("--out", default=None, help="trajectory-set directory (default RUN_DIR/trajectories/...)")
     r.add_argument("--batch-size", type=int, default=64, help="episodes simulated at once")
+    r.add_argument("--successful-only", action="store_true", help="keep only episodes that reach the goal")
     r.add_argument("--overwrite", action="store_true", help="replace an existing set at --out")
     s = sub.add_parser("sets", help="regenerate the paper's RL trajectory sets from the committed policies")
     s.add_argument("--out", required=True, help="directory; each set goes to OUT/NAME")
@@ -455,6 +485,7 @@ def run_cli(args: argparse.Namespace) -> int:
                 key,
                 deterministic=not args.sample,
                 batch_size=args.batch_size,
+                successful_only=args.successful_only,
                 out=args.out,
                 overwrite=args.overwrite,
             )
