@@ -415,8 +415,14 @@ def _export(args: argparse.Namespace) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(policy.cfg.seed + 104729), 1)
     result = evaluate.rollout_fn(fns, args.eval_episodes)(one[0], one[1], keys)
     stats = train.summarise_eval(result)
+    sampled = evaluate.rollout_fn(fns, args.eval_episodes, deterministic=False)(one[0], one[1], keys)
     metrics = [line for line in _read_metrics(args.run_dir) if line.get("units", 0) <= policy.meta["step"]]
-    meta = {**policy.meta, "env_steps": policy.meta["step"], "eval": stats}
+    meta = {
+        **policy.meta,
+        "env_steps": policy.meta["step"],
+        "eval": stats,  # the policy's mode
+        "eval_sampled": train.summarise_eval(sampled),  # actions sampled, as the sets record them
+    }
     if metrics:
         meta["wall_time_s"] = metrics[-1].get("wall_time")
     path = save_policy(dataclasses.replace(policy, meta=meta), args.out, overwrite=args.overwrite)
