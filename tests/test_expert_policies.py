@@ -105,3 +105,19 @@ def test_bad_policy_files_fail_clearly(tmp_path, capsys):
     assert "cannot read the policy" in capsys.readouterr().err and not (tmp_path / "s").exists()
     with pytest.raises(ValueError, match="unknown set"):
         rl.regenerate_sets(tmp_path / "sets", ["nope"])
+
+
+def test_committed_policies_load_and_describe_themselves():
+    committed = sorted(rl.PARAMS_DIR.glob("*.msgpack"))
+    assert committed, "no committed expert policy"
+    for blob in committed:
+        policy = rl.load_policy(blob.stem)
+        assert policy.cfg.method == "dense" and policy.meta["env_steps"] > 0
+        for key in ("eval", "eval_sampled"):
+            assert 0.0 <= policy.meta[key]["success_rate"] <= 1.0 and policy.meta[key]["episodes"] > 0
+    names = {blob.stem for blob in committed}
+    missing = [name for name, (policy, _) in rl.PAPER_SETS.items() if policy not in names]
+    # Sets whose policy is not committed are refused with a message naming it, before anything is written.
+    for name in missing:
+        with pytest.raises(ValueError, match="no committed expert policy"):
+            rl.regenerate_sets("/nonexistent/sets", [name])
