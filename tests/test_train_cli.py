@@ -58,7 +58,8 @@ def test_cli_tiny_ant_target(tmp_path, capsys):
     """The one test that touches the Ant: the tiny preset, jitted, end to end."""
     run = tmp_path / "ant"
     argv = ["--task", "ant_target", "--method", "dense", "--preset", "tiny", "--run-dir", str(run), "--quiet"]
-    assert train.main(argv) == 0
+    # 20-step episodes: 100 steps an env end 5 episodes each at the time limit, whatever the ants learn.
+    assert train.main(argv + ["--env.episode_length", "20"]) == 0
     lines = loop.read_metrics(run)
     assert len(lines) == 4 and lines[-1]["units"] == 800
     assert all(np.isfinite(line["loss/total"]) for line in lines)
