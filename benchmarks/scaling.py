@@ -20,7 +20,6 @@ import dataclasses
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import jax
@@ -28,6 +27,7 @@ import jax
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import default_out, describe_device, write_json  # noqa: E402
+from train_throughput import bench_a2c_chunk  # noqa: E402
 
 from sgd_jax import loop, train  # noqa: E402
 
@@ -37,27 +37,15 @@ def log(*args) -> None:
 
 
 def bench_chunk(cfg: train.TrainConfig, calls: int) -> dict:
-    """env-steps/s of `calls` back-to-back chunks after the first (compiling) one; checks nothing recompiles."""
+    """env-steps/s of `calls` back-to-back chunks after the compiling one (train_throughput's measurement), and on
+    how many devices the env state ended up."""
     fns, reward_params = train.build(cfg)
-    state = jax.block_until_ready(fns.init(jax.random.PRNGKey(0)))
-    t0 = time.perf_counter()
-    state, _ = fns.chunk(state, reward_params)
-    jax.block_until_ready(state)
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    for _ in range(calls):
-        state, metrics = fns.chunk(state, reward_params)
-    jax.block_until_ready((state, metrics))
-    per_call = (time.perf_counter() - t0) / calls
-    shards = {d.id for leaf in jax.tree.leaves(state.env_state) for d in leaf.sharding.device_set}
-    return {
-        "env_steps_per_s": fns.units_per_chunk / per_call,
-        "compile_s": first - per_call,
-        "calls": calls,
-        "env_steps_per_call": fns.units_per_chunk,
-        "devices_holding_env_state": len(shards),
-        "recompiled": fns.chunk._cache_size() != 1,
-    }
+    row = bench_a2c_chunk(cfg, calls, fns=(fns, reward_params))
+    state = fns.init(jax.random.PRNGKey(0))
+    row["devices_holding_env_state"] = len(
+        {d.id for x in jax.tree.leaves(state.env_state) for d in x.sharding.device_set}
+    )
+    return row
 
 
 def bench_loop(cfg: train.TrainConfig, chunks: int) -> dict:

@@ -129,8 +129,9 @@ def bench_raw(cfg: train.TrainConfig, task, n_calls: int) -> dict:
 # -- our A2C ----------------------------------------------------------------------------------------------------------
 
 
-def bench_a2c_chunk(cfg: train.TrainConfig, n_calls: int) -> dict:
-    fns, reward_params = train.build(cfg)
+def bench_a2c_chunk(cfg: train.TrainConfig, n_calls: int, fns: tuple | None = None) -> dict:
+    """Our jitted chunk called back to back (`fns`: an already built `(TrainFns, reward_params)` of `cfg`)."""
+    fns, reward_params = fns or train.build(cfg)
     t0 = time.perf_counter()
     state = jax.block_until_ready(fns.init(jax.random.PRNGKey(0)))
     init_s = time.perf_counter() - t0
