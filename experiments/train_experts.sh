@@ -9,17 +9,18 @@
 #   PRESET       size preset (default paper)
 #   LIMIT_<TASK> wall-clock allowance in seconds per task, e.g. LIMIT_ANT_MAZE=600 (default 0: the preset's steps);
 #                a stopped run continues with `python -m sgd_jax.experts train ... --resume`
-#   EARLY        tasks whose early checkpoints are exported too, as candidates for the sub-optimal set
-#                (default "ant_maze"; written as POLICY_DIR/TASK_stepN)
-#   EARLY_STEPS  for each of these env-step counts, the last checkpoint at or before it is exported
-#                (default "10000000 20000000 30000000")
+#   EARLY        tasks whose earlier checkpoints are exported too, as candidates for the sub-optimal set
+#                (default "ant_maze"; written as RUNS_DIR/TASK/candidates/TASK_stepN, each with its evaluation in
+#                its .json: copy the chosen one to POLICY_DIR/TASK_early.{msgpack,json})
+#   EARLY_STEPS  "all" (default: every checkpoint kept) or env-step counts: for each, the last checkpoint at or
+#                before it
 set -euo pipefail
 RUNS=${1:-runs/experts}
 POLICIES=${2:-sgd_jax/experts/params}
 TASKS=${TASKS:-"ant_target ant_maze ball_maze"}
 PRESET=${PRESET:-paper}
 EARLY=${EARLY:-ant_maze}
-EARLY_STEPS=${EARLY_STEPS:-"10000000 20000000 30000000"}
+EARLY_STEPS=${EARLY_STEPS:-all}
 mkdir -p "$RUNS" "$POLICIES"
 for task in $TASKS; do
   limit_var="LIMIT_${task^^}"
@@ -30,16 +31,23 @@ for task in $TASKS; do
   echo "== $task: training (preset $PRESET, time limit ${limit}s)" >&2
   python -m sgd_jax.experts train --task "$task" --preset "$PRESET" --run-dir "$run" \
     --time-limit "$limit" --keep-checkpoints "$keep"
-  echo "== $task: exporting the latest checkpoint" >&2
-  python -m sgd_jax.experts export --run-dir "$run" --out "$POLICIES/$task" --overwrite
   if [[ " $EARLY " == *" $task "* ]]; then
-    saved=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n)
-    for want in $EARLY_STEPS; do
-      step=$(echo "$saved" | awk -v w="$want" '$1 <= w' | tail -n 1)
-      if [ -z "$step" ]; then continue; fi
-      echo "== $task: exporting early checkpoint $step" >&2
-      python -m sgd_jax.experts export --run-dir "$run" --checkpoint "$step" --out "$POLICIES/${task}_step$step" \
-        --overwrite
-    done
+    if [ "$EARLY_STEPS" = all ]; then
+      picked=all
+    else
+      saved=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n)
+      picked=$(for want in $EARLY_STEPS; do echo "$saved" | awk -v w="$want" '$1 <= w' | tail -n 1; done | sort -un)
+    fi
+    echo "== $task: exporting the latest and earlier checkpoints ($(echo $picked)) to $run/candidates" >&2
+    # One process, so the evaluation compiles once; $picked unquoted: one argument per step.
+    # shellcheck disable=SC2086
+    python -m sgd_jax.experts export --run-dir "$run" --checkpoint $picked latest \
+      --out "$run/candidates/$task" --overwrite > /dev/null
+    latest=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n | tail -n 1)
+    cp "$run/candidates/${task}_step$latest.msgpack" "$POLICIES/$task.msgpack"
+    cp "$run/candidates/${task}_step$latest.json" "$POLICIES/$task.json"
+  else
+    echo "== $task: exporting the latest checkpoint" >&2
+    python -m sgd_jax.experts export --run-dir "$run" --out "$POLICIES/$task" --overwrite
   fi
 done

@@ -33,7 +33,8 @@ class VideoError(RuntimeError):
     """The video could not be rendered (no OpenGL context, no frame source)."""
 
 
-def _resolve_step(checkpointer: Any, step: str | int | None) -> int:
+def resolve_step(checkpointer: Any, step: str | int | None) -> int:
+    """The checkpoint step that `step` names: None or "latest", "best" (recorded in the latest's meta) or a step."""
     steps = checkpointer.steps()
     if not steps:
         raise ValueError(f"{checkpointer.directory}: no checkpoints")
@@ -44,7 +45,11 @@ def _resolve_step(checkpointer: Any, step: str | int | None) -> int:
         if best is None or int(best) not in steps:
             raise ValueError(f"{checkpointer.directory}: no best checkpoint recorded")
         return int(best)
-    if int(step) not in steps:
+    try:
+        step = int(step)
+    except (TypeError, ValueError):
+        raise ValueError(f"checkpoint must be a step, 'latest' or 'best', got {step!r}") from None
+    if step not in steps:
         raise ValueError(f"{checkpointer.directory}: no checkpoint at step {step}; steps: {steps}")
     return int(step)
 
@@ -63,7 +68,7 @@ def load_run(run_dir: str | os.PathLike[str], step: str | int | None = None) -> 
     fns, _ = train.build(cfg)
     checkpointer = Checkpointer(run_dir / "checkpoints", async_save=False)
     try:
-        step = _resolve_step(checkpointer, step)
+        step = resolve_step(checkpointer, step)
         template = jax.eval_shape(fns.init, jax.random.PRNGKey(cfg.seed))
         state, _ = checkpointer.restore(step, template)
     finally:

@@ -85,6 +85,35 @@ def test_export_load_rollout_round_trip(tiny_run, tmp_path, capsys):
         rl.save_policy(policy, out)
 
 
+@pytest.mark.jit
+def test_export_several_checkpoints_in_one_call(tiny_run, tmp_path, capsys):
+    run, _ = tiny_run
+    out = tmp_path / "cands" / "pm"
+    argv = ["export", "--run-dir", str(run), "--out", str(out), "--eval-episodes", "4"]
+    assert experts_cli.main(argv + ["--checkpoint", "800", "400"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert [item["step"] for item in listed] == [400, 800]
+    assert sorted(p.name for p in out.parent.iterdir()) == [
+        "pm_step400.json",
+        "pm_step400.msgpack",
+        "pm_step800.json",
+        "pm_step800.msgpack",
+    ]
+    # The same parameters as the one-checkpoint path; the evaluation equals a separate export's.
+    early = rl.load_policy(out.parent / "pm_step400.msgpack")
+    from_run = rl.policy_from_run(run, 400)
+    for a, b in zip(jax.tree.leaves(early.params), jax.tree.leaves(from_run.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert experts_cli.main(argv[:-2] + ["--eval-episodes", "4", "--checkpoint", "400"]) == 0
+    assert json.loads(capsys.readouterr().out)["eval"] == early.meta["eval"]
+    # "all", with one target already there: refused before anything is written.
+    assert experts_cli.main(argv + ["--checkpoint", "all"]) == 2
+    assert "pm_step400.msgpack: a policy exists" in capsys.readouterr().err
+    assert not (out.parent / "pm_step600.json").exists()
+    assert experts_cli.main(argv + ["--checkpoint", "nope"]) == 2
+    assert "checkpoint must be a step" in capsys.readouterr().err
+
+
 def test_bad_policy_files_fail_clearly(tmp_path, capsys):
     with pytest.raises(ValueError, match="no committed expert policy 'nope'"):
         rl.load_policy("nope")

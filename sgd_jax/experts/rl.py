@@ -379,8 +379,13 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run from its last checkpoint")
     e = sub.add_parser("export", help="write a trained run's policy (params + obs stats, small) for rollouts")
     e.add_argument("--run-dir", required=True, help="the expert's run directory")
-    e.add_argument("--checkpoint", default=None, help="checkpoint step, 'latest' (default) or 'best'")
-    e.add_argument("--out", required=True, help="policy path (NAME.msgpack and NAME.json are written)")
+    e.add_argument(
+        "--checkpoint",
+        nargs="+",
+        default=None,
+        help="checkpoint step(s), 'latest' (default), 'best' or 'all'; several are written as OUT_stepN",
+    )
+    e.add_argument("--out", required=True, help="policy path (OUT.msgpack and OUT.json are written)")
     e.add_argument("--eval-episodes", type=int, default=64, help="episodes of the evaluation recorded with it")
     e.add_argument("--overwrite", action="store_true", help="replace an existing policy")
     r = sub.add_parser("rollout", help="record a trajectory set from a trained run or an exported policy")
@@ -404,29 +409,87 @@ def add_cli(sub: Any) -> None:
     s.add_argument("--overwrite", action="store_true", help="replace existing sets")
 
 
-def _export(args: argparse.Namespace) -> dict:
+def export_policies(
+    run_dir: str | os.PathLike[str],
+    checkpoints: Sequence[int | str] | None,
+    out: str | os.PathLike[str],
+    *,
+    eval_episodes: int = 64,
+    overwrite: bool = False,
+) -> list[dict]:
+    """Exports seed 0's policy at each of `checkpoints` (steps, "latest", "best" or "all"; None: latest).
+
+    A single requested checkpoint goes to `out`; several (or "all") go to `OUT_stepN` each. The env, network and
+    the two evaluation rollouts (the policy's mode, and sampled actions as the sets record them) are built and
+    compiled once for all of them.
+    Every target is checked before anything is written, so an existing policy (without `overwrite`) or an unknown
+    step fails with nothing written. Returns each policy's path and meta.
+    """
     import jax
 
     from sgd_jax import evaluate, train
+    from sgd_jax.checkpoint import Checkpointer
 
-    policy = policy_from_run(args.run_dir, args.checkpoint)
-    fns, _ = train.build(policy.cfg)
-    one = jax.tree.map(lambda x: x[None], (policy.params, policy.obs_stats))
-    keys = jax.random.split(jax.random.PRNGKey(policy.cfg.seed + 104729), 1)
-    result = evaluate.rollout_fn(fns, args.eval_episodes)(one[0], one[1], keys)
-    stats = train.summarise_eval(result)
-    sampled = evaluate.rollout_fn(fns, args.eval_episodes, deterministic=False)(one[0], one[1], keys)
-    metrics = [line for line in _read_metrics(args.run_dir) if line.get("units", 0) <= policy.meta["step"]]
-    meta = {
-        **policy.meta,
-        "env_steps": policy.meta["step"],
-        "eval": stats,  # the policy's mode
-        "eval_sampled": train.summarise_eval(sampled),  # actions sampled, as the sets record them
-    }
-    if metrics:
-        meta["wall_time_s"] = metrics[-1].get("wall_time")
-    path = save_policy(dataclasses.replace(policy, meta=meta), args.out, overwrite=args.overwrite)
-    return {"policy": str(path), **meta}
+    if eval_episodes < 1:
+        raise ValueError(f"--eval-episodes must be positive, got {eval_episodes}")
+    run_dir = Path(run_dir)
+    if not (run_dir / "config.json").is_file():
+        raise ValueError(f"{run_dir}: not a run directory (no config.json)")
+    cfg = train.load_run_config(run_dir)
+    checkpointer = Checkpointer(run_dir / "checkpoints", async_save=False)
+    try:
+        wanted = list(checkpoints) if checkpoints else ["latest"]
+        suffixed = len(wanted) > 1 or "all" in wanted
+        if "all" in wanted:
+            wanted = checkpointer.steps()
+            if not wanted:
+                raise ValueError(f"{checkpointer.directory}: no checkpoints")
+        steps = sorted({evaluate.resolve_step(checkpointer, c) for c in wanted})
+        base = Path(out)
+        if base.suffix == ".msgpack":
+            base = base.with_suffix("")
+        targets = [base.with_name(f"{base.name}_step{s}") for s in steps] if suffixed else [base]
+        if not overwrite:
+            for target in targets:
+                for suffix in (".msgpack", ".json"):
+                    if target.with_name(target.name + suffix).exists():
+                        raise FileExistsError(
+                            f"{target}{suffix}: a policy exists there; pass --overwrite to replace it"
+                        )
+        fns, _ = train.build(cfg)
+        template = jax.eval_shape(fns.init, jax.random.PRNGKey(cfg.seed))
+        mode_fn = evaluate.rollout_fn(fns, eval_episodes)
+        sampled_fn = evaluate.rollout_fn(fns, eval_episodes, deterministic=False)
+        keys = jax.random.split(jax.random.PRNGKey(cfg.seed + 104729), 1)
+        metrics = _read_metrics(str(run_dir))
+        results = []
+        for step, target in zip(steps, targets, strict=True):
+            state, _ = checkpointer.restore(step, template)
+            one = jax.device_get(jax.tree.map(lambda x: x[0], (state.params, state.obs_stats)))
+            batch = jax.tree.map(lambda x: jax.numpy.asarray(x)[None], one)
+            meta = {
+                "run_dir": str(run_dir.absolute()),
+                "step": int(step),
+                "seed_index": 0,
+                "env_steps": int(step),
+                "eval": train.summarise_eval(jax.device_get(mode_fn(batch[0], batch[1], keys))),  # the mode
+                "eval_sampled": train.summarise_eval(jax.device_get(sampled_fn(batch[0], batch[1], keys))),
+            }
+            upto = [line for line in metrics if line.get("units", 0) <= step]
+            if upto:
+                meta["wall_time_s"] = upto[-1].get("wall_time")
+            policy = Policy(cfg=cfg, params=one[0], obs_stats=one[1], meta=meta)
+            path = save_policy(policy, target, overwrite=overwrite)
+            results.append({"policy": str(path), **meta})
+            print(
+                f"exported step {step}: success {meta['eval']['success_rate']:.3f} (mode), "
+                f"{meta['eval_sampled']['success_rate']:.3f} (sampled) -> {path}",
+                file=sys.stderr,
+                flush=True,
+            )
+        return results
+    finally:
+        checkpointer.close()
 
 
 def _read_metrics(run_dir: str) -> list[dict]:
@@ -464,7 +527,11 @@ def run_cli(args: argparse.Namespace) -> int:
             )
             return 0
         if args.command == "export":
-            print(json.dumps(_export(args), indent=2))
+            results = export_policies(
+                args.run_dir, args.checkpoint, args.out, eval_episodes=args.eval_episodes, overwrite=args.overwrite
+            )
+            single = args.checkpoint is None or (len(args.checkpoint) == 1 and args.checkpoint[0] != "all")
+            print(json.dumps(results[0] if single else results, indent=2))
             return 0
         if args.command == "sets":
             result = regenerate_sets(
