@@ -30,7 +30,7 @@ def compare(task: str, ls_iterations: int, steps: int) -> dict:
         "timestep": float(m.opt.timestep) == float(mx.opt.timestep),
         "disableflags": int(m.opt.disableflags) == int(mx.opt.disableflags),
     }
-    state = env.reset(jax.random.PRNGKey(0)).pipeline_state
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0)).pipeline_state  # unjitted, the ant's reset takes ~30 s
     qpos = np.array(state.qpos)
     qvel = np.array(state.qvel)
     if task == "ant_maze":  # start beside the middle wall, moving into it, so wall contacts are exercised
