@@ -174,7 +174,7 @@ def _progress_line(name: str, unit: str, line: dict, total: int, rate: float | N
         value = line.get(key)
         if isinstance(value, (int, float)):
             parts.append(f"{key} {value:.4g}")
-    eta = (total - units) / rate if rate else math.inf
+    eta = max(total - units, 0) / rate if rate else math.inf  # the last chunk may overshoot the total
     parts.append(f"ETA {_duration(eta)}")
     return "  ".join(parts)
 

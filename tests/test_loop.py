@@ -181,3 +181,11 @@ def test_kill_and_resume_equals_uninterrupted_run_bit_for_bit(tmp_path, tiny_fns
     for a, b in zip(jax.tree.leaves(resumed.state), jax.tree.leaves(full.state), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # params, optimiser, env states, keys
     assert fns.chunk._cache_size() == 1  # the restored state did not recompile the chunk
+
+
+def test_progress_line_eta_never_negative():
+    # The last chunk may overshoot the total (1.0048M of 1M): the ETA is then zero, not negative.
+    line = loop._progress_line("a2c", "env_steps", {"units": 1_004_800}, 1_000_000, 4720.0, None)
+    assert "ETA 0m00s" in line and "(100.5%)" in line
+    assert "ETA 3m31s" in loop._progress_line("a2c", "env_steps", {"units": 0}, 1_000_000, 4720.0, None)
+    assert "ETA ?" in loop._progress_line("a2c", "env_steps", {"units": 0}, 10, None, None)
