@@ -409,6 +409,11 @@ def add_cli(sub: Any) -> None:
     s.add_argument("--overwrite", action="store_true", help="replace existing sets")
 
 
+def _one_target(checkpoints: Sequence[int | str] | None) -> bool:
+    """Whether an export of `checkpoints` writes one policy to OUT itself (else OUT_stepN for each)."""
+    return not checkpoints or (len(checkpoints) == 1 and checkpoints[0] != "all")
+
+
 def export_policies(
     run_dir: str | os.PathLike[str],
     checkpoints: Sequence[int | str] | None,
@@ -439,7 +444,6 @@ def export_policies(
     checkpointer = Checkpointer(run_dir / "checkpoints", async_save=False)
     try:
         wanted = list(checkpoints) if checkpoints else ["latest"]
-        suffixed = len(wanted) > 1 or "all" in wanted
         if "all" in wanted:
             wanted = checkpointer.steps()
             if not wanted:
@@ -448,7 +452,7 @@ def export_policies(
         base = Path(out)
         if base.suffix == ".msgpack":
             base = base.with_suffix("")
-        targets = [base.with_name(f"{base.name}_step{s}") for s in steps] if suffixed else [base]
+        targets = [base] if _one_target(checkpoints) else [base.with_name(f"{base.name}_step{s}") for s in steps]
         if not overwrite:
             for target in targets:
                 for suffix in (".msgpack", ".json"):
@@ -530,8 +534,7 @@ def run_cli(args: argparse.Namespace) -> int:
             results = export_policies(
                 args.run_dir, args.checkpoint, args.out, eval_episodes=args.eval_episodes, overwrite=args.overwrite
             )
-            single = args.checkpoint is None or (len(args.checkpoint) == 1 and args.checkpoint[0] != "all")
-            print(json.dumps(results[0] if single else results, indent=2))
+            print(json.dumps(results[0] if _one_target(args.checkpoint) else results, indent=2))
             return 0
         if args.command == "sets":
             result = regenerate_sets(
