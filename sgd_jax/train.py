@@ -838,13 +838,17 @@ def build(cfg: TrainConfig, init_params: Any = None) -> tuple[TrainFns, Any]:
     return make_train(cfg, env, reward_fn, init_params), reward_params
 
 
+RUN_LENGTH_FIELDS = ("total_steps", "devices", "time_limit")
+"""TrainConfig fields that say how long and where a run trains, not what it trains: left out of a run's config.json
+(a resumed run may train longer, on other devices) and of an exported policy's .json (its env steps are in `meta`)."""
+
+
 def run_config(cfg: TrainConfig) -> dict:
     """What config.json holds: the TrainConfig without `total_steps` and `devices` (a resumed run may train longer,
     on other devices), the task's full config, and under "runtime" (not compared at a resume) the batch layout."""
     d = cfg.to_dict()
-    d.pop("total_steps")
-    d.pop("devices")
-    d.pop("time_limit")
+    for name in RUN_LENGTH_FIELDS:
+        d.pop(name)
     env = make_env(cfg.task, cfg.env)
     return {"train": d, "task_config": dataclasses.asdict(env.config), "runtime": cfg.layout()}
 

@@ -1,6 +1,7 @@
 """Exported expert policies (params + obs stats): export, load, rollout from them, bad files; the time limit."""
 
 import json
+import shutil
 
 import jax
 import numpy as np
@@ -142,11 +143,28 @@ def test_committed_policies_load_and_describe_themselves():
     for blob in committed:
         policy = rl.load_policy(blob.stem)
         assert policy.cfg.method == "dense" and policy.meta["env_steps"] > 0
+        # how long it trained is meta["env_steps"]; no stale run-length setting beside it
+        written = json.loads(blob.with_suffix(".json").read_text())["config"]
+        assert not set(train.RUN_LENGTH_FIELDS) & set(written)
         for key in ("eval", "eval_sampled"):
             assert 0.0 <= policy.meta[key]["success_rate"] <= 1.0 and policy.meta[key]["episodes"] > 0
     names = {blob.stem for blob in committed}
-    missing = [name for name, (policy, _) in rl.PAPER_SETS.items() if policy not in names]
-    # Sets whose policy is not committed are refused with a message naming it, before anything is written.
-    for name in missing:
-        with pytest.raises(ValueError, match="no committed expert policy"):
-            rl.regenerate_sets("/nonexistent/sets", [name])
+    assert {policy for policy, _ in rl.PAPER_SETS.values()} <= names, "every paper set has its committed policy"
+
+
+def test_sets_refuse_before_writing_anything(tmp_path, monkeypatch):
+    """A missing policy or an existing set is refused before any set is rolled out, so nothing is half-written."""
+    only = tmp_path / "params"
+    only.mkdir()
+    for suffix in (".msgpack", ".json"):
+        shutil.copy(rl.PARAMS_DIR / f"ant_target{suffix}", only / f"ant_target{suffix}")
+    monkeypatch.setattr(rl, "PARAMS_DIR", only)
+    out = tmp_path / "sets"
+    with pytest.raises(ValueError, match="no committed expert policy 'ant_maze_early'; committed: ant_target"):
+        rl.regenerate_sets(out, ["ant_target", "ant_maze_suboptimal"])
+    assert not out.exists()
+    (out / "ant_target").mkdir(parents=True)
+    (out / "ant_target" / "keep.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="ant_target: already exists"):
+        rl.regenerate_sets(out, ["ant_target"])
+    assert (out / "ant_target" / "keep.txt").read_text() == "mine"

@@ -132,6 +132,8 @@ def save_policy(policy: Policy, path: str | os.PathLike[str], *, overwrite: bool
     """
     from flax import serialization
 
+    from sgd_jax import train
+
     target = Path(path)
     if target.suffix == ".msgpack":
         target = target.with_suffix("")
@@ -140,7 +142,8 @@ def save_policy(policy: Policy, path: str | os.PathLike[str], *, overwrite: bool
         raise FileExistsError(f"{blob}: a policy exists there; pass overwrite=True (--overwrite) to replace it")
     blob.parent.mkdir(parents=True, exist_ok=True)
     data = serialization.to_bytes({"params": policy.params, "obs_stats": policy.obs_stats})
-    text = json.dumps({"config": policy.cfg.to_dict(), "meta": policy.meta}, indent=2, sort_keys=True) + "\n"
+    config = {k: v for k, v in policy.cfg.to_dict().items() if k not in train.RUN_LENGTH_FIELDS}
+    text = json.dumps({"config": config, "meta": policy.meta}, indent=2, sort_keys=True) + "\n"
     for final, payload in ((blob, data), (meta, text.encode())):
         tmp = final.with_name(final.name + ".tmp")
         tmp.write_bytes(payload)
@@ -335,10 +338,18 @@ def regenerate_sets(
         raise ValueError(f"unknown set(s) {unknown}; valid: {', '.join(PAPER_SETS)}")
     if episodes is not None and episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
+    # Every set's policy and target are checked before any rollout, so a refused call writes nothing.
+    for name in names:
+        resolve_policy_path(PAPER_SETS[name][0])
+    if not overwrite:
+        taken = [str(Path(out_dir) / n) for n in names if (Path(out_dir) / n).exists()]
+        if taken:
+            raise FileExistsError(f"{', '.join(taken)}: already exists; pass overwrite=True (--overwrite) to replace")
+    policies = {name: load_policy(PAPER_SETS[name][0]) for name in names}
     out = {}
     for i, name in enumerate(names):
         policy_name, count = PAPER_SETS[name]
-        policy = load_policy(policy_name)
+        policy = policies[name]
         key = jax.random.fold_in(jax.random.PRNGKey(seed), i)
         target = Path(out_dir) / name
         tset = rollout_policy(
