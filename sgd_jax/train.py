@@ -430,6 +430,8 @@ class _Static:
     network: ActorCritic
     optimizer: Any
     reward_fn: Callable
+    obs: Any = None
+    """`jax.ShapeDtypeStruct` of one observation."""
     shardings: Any = None
     """Per-leaf shardings of the seed-stacked TrainState on many devices, else None."""
 
@@ -546,17 +548,26 @@ def _seeds_chunk(state: TrainState, reward_params: Any, *, static: _Static):
     return state, metrics
 
 
+def fresh_policy(
+    params_key: jax.Array, init_params: Any, *, static: _Static, obs: jax.ShapeDtypeStruct
+) -> tuple[Any, a2c.RunningStats]:
+    """(params, obs_stats) of a fresh seed: `init_params` or the network's initialisation, and an empty normaliser
+    (per-feature for vector observations, one scalar for images)."""
+    if init_params is None:
+        init_params = static.network.init(params_key, jnp.zeros(obs.shape, obs.dtype))
+    return init_params, a2c.init_stats(obs.shape if len(obs.shape) == 1 else (1,))
+
+
 def init_state(key: jax.Array, init_params: Any, *, static: _Static, obs: jax.ShapeDtypeStruct) -> TrainState:
     """A fresh state of one seed (`init_params`, if not None, replaces the network's random initialisation)."""
     params_key, env_key, run_key = jax.random.split(key, 3)
-    if init_params is None:
-        init_params = static.network.init(params_key, jnp.zeros(obs.shape, obs.dtype))
+    init_params, obs_stats = fresh_policy(params_key, init_params, static=static, obs=obs)
     env_state = static.env.reset(jax.random.split(env_key, static.cfg.a2c.num_envs))
     zeros = jnp.zeros((static.cfg.a2c.num_envs,), jnp.float32)
     return TrainState(
         params=init_params,
         opt_state=static.optimizer.init(init_params),
-        obs_stats=a2c.init_stats(obs.shape if len(obs.shape) == 1 else (1,)),
+        obs_stats=obs_stats,
         env_state=env_state,
         episode=EpisodeTotals(sparse_return=zeros, dense_return=zeros, length=jnp.zeros_like(zeros, jnp.int32)),
         key=run_key,
@@ -727,6 +738,12 @@ class TrainFns:
     def units_per_chunk(self) -> int:
         return self.cfg.units_per_chunk
 
+    def policy_template(self) -> tuple[Any, a2c.RunningStats]:
+        """Abstract (params, obs_stats) of one seed (shapes and dtypes), traced from the network and the normaliser
+        alone: no env reset, so loading a policy costs no trace of the batched training state."""
+        fresh = functools.partial(fresh_policy, init_params=None, static=self.static, obs=self.static.obs)
+        return jax.eval_shape(fresh, jax.ShapeDtypeStruct((2,), jnp.uint32))
+
     def evaluate(self, state: TrainState) -> dict[str, float]:
         """Host-side: the deterministic policy of every seed, `eval_episodes` fresh episodes each, summarised."""
         keys = jax.random.split(jax.random.PRNGKey(self.cfg.seed + 7919), self.cfg.seeds)
@@ -799,7 +816,12 @@ def make_train(cfg: TrainConfig, env: Any, reward_fn: Callable, init_params: Any
         cfg.network, obs_shape=tuple(obs.shape), action_size=env.action_size, num_actions=num_actions
     )
     static = _Static(
-        cfg=cfg, env=wrap_env(cfg, env), network=network, optimizer=a2c.make_optimizer(cfg.a2c), reward_fn=reward_fn
+        cfg=cfg,
+        env=wrap_env(cfg, env),
+        network=network,
+        optimizer=a2c.make_optimizer(cfg.a2c),
+        reward_fn=reward_fn,
+        obs=obs,
     )
     if init_params is not None:
         expected = jax.eval_shape(network.init, jax.ShapeDtypeStruct((2,), jnp.uint32), jnp.zeros(obs.shape, obs.dtype))

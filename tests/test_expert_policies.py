@@ -168,3 +168,13 @@ def test_sets_refuse_before_writing_anything(tmp_path, monkeypatch):
     with pytest.raises(FileExistsError, match="ant_target: already exists"):
         rl.regenerate_sets(out, ["ant_target"])
     assert (out / "ant_target" / "keep.txt").read_text() == "mine"
+
+
+def test_policy_template_is_one_seed_of_the_training_state():
+    """Loading a policy checks it against `policy_template()`, traced without the env: it must match the state's."""
+    fns, _ = train.build(train.make_config("point_mass", "dense", "tiny", train={"seeds": 2}))
+    state = jax.eval_shape(fns.init, jax.random.PRNGKey(0))
+    one = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), (state.params, state.obs_stats))
+    template = fns.policy_template()
+    assert jax.tree.structure(template) == jax.tree.structure(one)
+    assert jax.tree.leaves(template) == jax.tree.leaves(one)

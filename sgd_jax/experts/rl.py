@@ -101,15 +101,6 @@ class Policy:
     """Provenance: run dir, checkpoint step, env steps trained, the evaluation at export."""
 
 
-def _one_seed_template(fns: Any) -> tuple[Any, Any]:
-    """Abstract (params, obs_stats) of one seed of `fns`' TrainState."""
-    import jax
-
-    abstract = jax.eval_shape(fns.init, jax.random.PRNGKey(0))
-    one = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), (abstract.params, abstract.obs_stats))
-    return one
-
-
 def policy_from_run(run_dir: str | os.PathLike[str], checkpoint: int | str | None = None, seed_index: int = 0):
     """The `Policy` of seed `seed_index` at a checkpoint (latest, "best" or a step) of a training run."""
     import jax
@@ -183,7 +174,7 @@ def load_policy(name_or_path: str | os.PathLike[str]) -> Policy:
     except (json.JSONDecodeError, KeyError, TypeError) as exc:
         raise ValueError(f"{meta_path}: not a policy config ({type(exc).__name__}: {exc})") from exc
     fns, _ = train.build(cfg)
-    params_t, stats_t = _one_seed_template(fns)
+    params_t, stats_t = fns.policy_template()
     try:
         raw = serialization.msgpack_restore(blob.read_bytes())
         params = serialization.from_state_dict(params_t, raw["params"])
