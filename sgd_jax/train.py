@@ -430,8 +430,8 @@ class _Static:
     network: ActorCritic
     optimizer: Any
     reward_fn: Callable
-    obs: Any = None
-    """`jax.ShapeDtypeStruct` of one observation."""
+    obs: jax.ShapeDtypeStruct
+    """Shape and dtype of one observation."""
     shardings: Any = None
     """Per-leaf shardings of the seed-stacked TrainState on many devices, else None."""
 
@@ -866,8 +866,8 @@ RUN_LENGTH_FIELDS = ("total_steps", "devices", "time_limit")
 
 
 def run_config(cfg: TrainConfig) -> dict:
-    """What config.json holds: the TrainConfig without `total_steps` and `devices` (a resumed run may train longer,
-    on other devices), the task's full config, and under "runtime" (not compared at a resume) the batch layout."""
+    """What config.json holds: the TrainConfig without the `RUN_LENGTH_FIELDS` (a resumed run may train longer, on
+    other devices), the task's full config, and under "runtime" (not compared at a resume) the batch layout."""
     d = cfg.to_dict()
     for name in RUN_LENGTH_FIELDS:
         d.pop(name)
