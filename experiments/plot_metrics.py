@@ -55,11 +55,12 @@ def plot(rows: list[dict], keys: list[str], marks: list[int], out: str | Path, t
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    tmp = Path(str(out) + ".tmp")
-    with open(tmp, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    tmp.replace(out)
-    plt.close(fig)
+    from sgd_jax.subgoals import _atomic_write  # the project's temporary-then-rename writer
+
+    try:
+        _atomic_write(Path(out), lambda f: fig.savefig(f, format="png", dpi=110))
+    finally:
+        plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,7 +26,8 @@ def test_plot_metrics_draws_a_run_and_names_bad_input(tmp_path, capsys):
     out = tmp_path / "curve.png"
     argv = [str(run), "--keys", "success_rate", "eval/success_rate", "--mark", "5000", "--out", str(out)]
     assert plot_metrics.main(argv) == 0
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not Path(str(out) + ".tmp").exists()
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png", "run"]  # no temporary left behind
     assert [r["units"] for r in plot_metrics.read_metrics(run / "metrics.jsonl")] == [r["units"] for r in rows]
 
     assert plot_metrics.main([str(run), "--keys", "sucess_rate", "--out", str(tmp_path / "a.png")]) == 2
