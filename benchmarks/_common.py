@@ -53,10 +53,14 @@ def time_calls(fn: Callable[[Any], Any], arg: Any, repeats: int) -> dict[str, An
 
 
 def write_json(result: dict[str, Any], out: str | Path) -> Path:
-    """Writes `result` as JSON (never to stdout: importing MJX may print there)."""
+    """Writes `result` as JSON through a temporary file renamed into place (a run killed mid-write leaves the
+    previous file whole), and says so on stderr (never stdout: importing MJX may print there)."""
+    from sgd_jax.subgoals import _atomic_write  # the project's temporary-then-rename writer
+
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    text = json.dumps(result, indent=2) + "\n"
+    _atomic_write(out, lambda f: f.write(text.encode()))
     print(f"wrote {out}", file=sys.stderr)
     return out
 

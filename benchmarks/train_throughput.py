@@ -22,7 +22,9 @@ For a fair comparison our A2C uses brax PPO's network sizes here (policy 32x4, v
 
 Writes a JSON (`--out`, default `benchmarks/results/train_throughput_<device>_<task>_<envs>.json`: device name,
 versions, settings, every rate and ratio, and `time_per_million_env_steps_s`: the chunk's time split into env,
-acting, learning update and host loop, by differences of the measured rates) and prints a table to stderr.
+acting, learning update and host loop, by differences of the measured rates) and prints a table to stderr. The
+JSON is rewritten after every contender with `"complete": false`, and once more with `"complete": true` at the end:
+a run stopped part way keeps the contenders it finished.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _brax_compat  # noqa: E402
+from _common import write_json  # noqa: E402
 
 from sgd_jax import loop, train  # noqa: E402
 
@@ -288,11 +291,21 @@ def main(argv: list[str] | None = None) -> int:
         "a2c_loop": lambda: bench_a2c_loop(cfg, n_calls + 1),
         "brax_ppo": lambda: bench_brax_ppo(task, args.num_envs, args.unroll, args.steps),
     }
-    for name in args.contenders.split(","):
+    contenders = args.contenders.split(",")
+    for name in contenders:
         if name not in runners:
             parser.error(f"unknown contender {name!r}; choose from {', '.join(runners)}")
+    kind = result["device"].replace(" ", "_").lower()
+    out = Path(
+        args.out
+        or Path(__file__).resolve().parent / "results" / f"train_throughput_{kind}_{args.task}_{args.num_envs}.json"
+    )
+    result["contenders_requested"] = contenders
+    for name in contenders:
         result[name] = runners[name]()
         log(f"{name:>10}: {result[name]['env_steps_per_s']:>12,.0f} env-steps/s")
+        # Written after every contender, so that a run stopped part way keeps what it measured ("complete": false).
+        write_json({**result, "complete": False}, out)
     rates = {name: result[name]["env_steps_per_s"] for name in runners if name in result}
     result["ratios"] = {
         f"{a}_over_{b}": rates[a] / rates[b]
@@ -312,14 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         log(json.dumps(result["time_per_million_env_steps_s"], indent=1))
     log(json.dumps(result["ratios"], indent=1))
-    kind = result["device"].replace(" ", "_").lower()
-    out = Path(
-        args.out
-        or Path(__file__).resolve().parent / "results" / f"train_throughput_{kind}_{args.task}_{args.num_envs}.json"
-    )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    log(f"wrote {out}")
+    write_json({**result, "complete": True}, out)
     return 0
 
 
