@@ -17,7 +17,20 @@ import numpy as np
 from mujoco import mjx
 
 
-def compare(task: str, ls_iterations: int, steps: int) -> dict:
+def start_state(task: str) -> tuple[np.ndarray, np.ndarray]:
+    """The task's reset state (qpos, qvel), the same for every solver setting (the reset runs no physics step)."""
+    import envs_mjx
+
+    state = jax.jit(envs_mjx.make(task).reset)(jax.random.PRNGKey(0)).pipeline_state  # unjitted: ~30-60 s
+    qpos = np.array(state.qpos)
+    qvel = np.array(state.qvel)
+    if task == "ant_maze":  # start beside the middle wall, moving into it, so wall contacts are exercised
+        qpos[0:2] = (1.0, 0.0)
+        qvel[1] = 3.0
+    return qpos, qvel
+
+
+def compare(task: str, ls_iterations: int, steps: int, qpos: np.ndarray, qvel: np.ndarray) -> dict:
     import envs_mjx
 
     env = envs_mjx.make(task, ls_iterations=ls_iterations)
@@ -30,14 +43,9 @@ def compare(task: str, ls_iterations: int, steps: int) -> dict:
         "timestep": float(m.opt.timestep) == float(mx.opt.timestep),
         "disableflags": int(m.opt.disableflags) == int(mx.opt.disableflags),
     }
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0)).pipeline_state  # unjitted, the ant's reset takes ~30 s
-    qpos = np.array(state.qpos)
-    qvel = np.array(state.qvel)
-    if task == "ant_maze":  # start beside the middle wall, moving into it, so wall contacts are exercised
-        qpos[0:2] = (1.0, 0.0)
-        qvel[1] = 3.0
+    # No separate forward pass: each step (MJX's and C's) starts with its own from qpos, qvel, ctrl; the solver's warm
+    # start is zero on both sides for the first step, then copied from MJX.
     d_x = mjx.make_data(mx).replace(qpos=jp.asarray(qpos), qvel=jp.asarray(qvel))
-    d_x = jax.jit(mjx.forward)(mx, d_x)
     step = jax.jit(mjx.step)
     d_c = mujoco.MjData(m)
     rng = np.random.default_rng(0)
@@ -75,7 +83,8 @@ def compare(task: str, ls_iterations: int, steps: int) -> dict:
 
 def main(task: str, ls_iterations: str, steps: int, out: str) -> None:
     assert jax.config.jax_enable_x64, "run with JAX_ENABLE_X64=1"
-    results = {ls: compare(task, int(ls), steps) for ls in ls_iterations.split(",")}
+    qpos, qvel = start_state(task)
+    results = {ls: compare(task, int(ls), steps, qpos, qvel) for ls in ls_iterations.split(",")}
     with open(out, "w") as f:
         json.dump(results, f, indent=2)
 

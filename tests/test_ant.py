@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jp
 import numpy as np
 import pytest
+from _eager import eager
 
 import envs_mjx
 from envs_mjx.wrappers import wrap_for_training
@@ -42,9 +43,10 @@ def unjitted_rollout(task: str) -> dict:
     if task not in _CACHE:
         env = envs_mjx.make(task)
         actions = [jp.full((8,), 0.3), jp.linspace(-1.0, 1.0, 8)]
-        states = [env.reset(jax.random.PRNGKey(7))]
-        for a in actions:
-            states.append(env.step(states[-1], a))
+        with eager():  # also when a jit-marked test is the first to ask
+            states = [env.reset(jax.random.PRNGKey(7))]
+            for a in actions:
+                states.append(env.step(states[-1], a))
         _CACHE[task] = {"env": env, "states": states, "actions": actions}
     return _CACHE[task]
 
@@ -117,7 +119,7 @@ def test_observation_layout(task):
 @pytest.mark.jit
 @pytest.mark.parametrize("task", TASKS)
 def test_jitted_and_unjitted_steps_agree(task):
-    roll = unjitted_rollout(task)  # computed unjitted (in an earlier test, or here under disable_jit)
+    roll = unjitted_rollout(task)  # computed unjitted (in an earlier test, or here inside eager())
     fns = jitted(task)
     s0 = fns["reset"](jax.random.PRNGKey(7))
     np.testing.assert_allclose(s0.obs, roll["states"][0].obs, rtol=1e-5, atol=1e-6)

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jp
 import numpy as np
 import pytest
+from _eager import eager
 
 import envs_mjx
 from envs_mjx import ball_maze as bm
@@ -185,7 +186,7 @@ def test_jitted_and_unjitted_steps_agree(env, chunk, make_states):
     on first use) matches the jitted chunk's first step."""
     states = states_at(make_states, np.array([[0.0, bm.RING_CENTRES[4]]]), vel=np.array([[0.05, -0.02]]))
     _, (_, _, _, _, obs) = chunk(states, jp.full((CHUNK, BATCH), 3, jp.int32))
-    with jax.disable_jit():
+    with eager():
         s1 = env.step(jax.tree.map(lambda x: x[0], states), jp.int32(3))
     np.testing.assert_allclose(np.asarray(s1.obs), np.asarray(obs[0, 0]), rtol=1e-4, atol=1e-6)
 

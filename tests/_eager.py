@@ -1,0 +1,22 @@
+"""`eager()`: runs a block op by op (jit disabled), as the suite's unjitted tests do.
+
+With jit disabled JAX still compiles every primitive it dispatches, once per shape and dtype (an unjitted Ant reset
+compiles about 1,200 of them, most of its ~60 s on a 2-core CPU). Inside `eager()` those compile with XLA's
+optimisation passes off (`jax_disable_most_optimizations`): a single primitive gains nothing from them. Jitted code
+elsewhere compiles as the project ships it.
+"""
+
+import contextlib
+
+import jax
+
+
+@contextlib.contextmanager
+def eager():
+    previous = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", True)
+    try:
+        with jax.disable_jit(True):
+            yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", previous)
