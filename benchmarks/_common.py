@@ -14,6 +14,8 @@ from typing import Any
 
 import jax
 
+from sgd_jax.atomic import atomic_write_text
+
 PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint", "numpy")
 
 
@@ -55,16 +57,17 @@ def time_calls(fn: Callable[[Any], Any], arg: Any, repeats: int) -> dict[str, An
 def write_json(result: dict[str, Any], out: str | Path) -> Path:
     """Writes `result` as JSON through a temporary file renamed into place (a run killed mid-write leaves the
     previous file whole), and says so on stderr (never stdout: importing MJX may print there)."""
-    from sgd_jax.subgoals import _atomic_write  # the project's temporary-then-rename writer
-
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(result, indent=2) + "\n"
-    _atomic_write(out, lambda f: f.write(text.encode()))
+    atomic_write_text(out, json.dumps(result, indent=2) + "\n")
     print(f"wrote {out}", file=sys.stderr)
     return out
 
 
+def device_tag() -> str:
+    """The card's name as result files spell it (`NVIDIA_H100_80GB_HBM3`, `cpu`)."""
+    return jax.devices()[0].device_kind.replace(" ", "_").replace("/", "_")
+
+
 def default_out(name: str) -> Path:
-    kind = jax.devices()[0].device_kind.replace(" ", "_").replace("/", "_")
-    return Path(__file__).parent / "results" / f"{name}_{kind}.json"
+    return Path(__file__).parent / "results" / f"{name}_{device_tag()}.json"

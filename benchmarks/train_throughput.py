@@ -1,6 +1,6 @@
 """Training throughput of sgd-jax's A2C against brax PPO and the raw env, same task, env count and unroll, one run.
 
-Four env-steps/s figures, each after its compilation (reported apart), side by side:
+Five env-steps/s figures, each after its compilation (reported apart), side by side:
 
 * `raw`: uniformly random actions through the same training wrappers (`envs_mjx.wrappers.wrap_for_training`, the
   same reset mode), structured as our chunk is (`updates_per_chunk` x `unroll` steps in one jitted scan): the
@@ -22,9 +22,10 @@ For a fair comparison our A2C uses brax PPO's network sizes here (policy 32x4, v
 
 Writes a JSON (`--out`, default `benchmarks/results/train_throughput_<device>_<task>_<envs>.json`: device name,
 versions, settings, every rate and ratio, and `time_per_million_env_steps_s`: the chunk's time split into env,
-acting, learning update and host loop, by differences of the measured rates) and prints a table to stderr. The
-JSON is rewritten after every contender with `"complete": false`, and once more with `"complete": true` at the end:
-a run stopped part way keeps the contenders it finished.
+acting, learning update and host loop, by differences of the measured rates) and prints a table to stderr.
+After each contender the ones finished so far go to `NAME.partial.json` beside `NAME.json` (`"complete": false`):
+a run stopped part way keeps them and leaves an earlier `NAME.json` alone. The end writes `NAME.json` (`"complete":
+true`) and removes the partial file.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _brax_compat  # noqa: E402
-from _common import write_json  # noqa: E402
+from _common import device_tag, write_json  # noqa: E402
 
 from sgd_jax import loop, train  # noqa: E402
 
@@ -295,17 +296,19 @@ def main(argv: list[str] | None = None) -> int:
     for name in contenders:
         if name not in runners:
             parser.error(f"unknown contender {name!r}; choose from {', '.join(runners)}")
-    kind = result["device"].replace(" ", "_").lower()
     out = Path(
         args.out
-        or Path(__file__).resolve().parent / "results" / f"train_throughput_{kind}_{args.task}_{args.num_envs}.json"
+        or Path(__file__).resolve().parent
+        / "results"
+        / f"train_throughput_{device_tag()}_{args.task}_{args.num_envs}.json"
     )
+    partial = out.with_name(out.stem + ".partial.json")
     result["contenders_requested"] = contenders
     for name in contenders:
         result[name] = runners[name]()
         log(f"{name:>10}: {result[name]['env_steps_per_s']:>12,.0f} env-steps/s")
-        # Written after every contender, so that a run stopped part way keeps what it measured ("complete": false).
-        write_json({**result, "complete": False}, out)
+        # After every contender, so that a run stopped part way keeps what it measured, beside (never over) `out`.
+        write_json({**result, "complete": False}, partial)
     rates = {name: result[name]["env_steps_per_s"] for name in runners if name in result}
     result["ratios"] = {
         f"{a}_over_{b}": rates[a] / rates[b]
@@ -326,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         log(json.dumps(result["time_per_million_env_steps_s"], indent=1))
     log(json.dumps(result["ratios"], indent=1))
     write_json({**result, "complete": True}, out)
+    partial.unlink(missing_ok=True)
     return 0
 
 

@@ -55,10 +55,10 @@ def plot(rows: list[dict], keys: list[str], marks: list[int], out: str | Path, t
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    from sgd_jax.subgoals import _atomic_write  # the project's temporary-then-rename writer
+    from sgd_jax.atomic import atomic_write
 
     try:
-        _atomic_write(Path(out), lambda f: fig.savefig(f, format="png", dpi=110))
+        atomic_write(Path(out), lambda f: fig.savefig(f, format="png", dpi=110))
     finally:
         plt.close(fig)
 

@@ -30,6 +30,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from sgd_jax.atomic import atomic_write_text
 from sgd_jax.checkpoint import Checkpointer
 
 #: Metrics shown on the progress line when a learner reports them.
@@ -109,15 +110,6 @@ def config_diff(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     return sorted(k for k in set(a) | set(b) if a.get(k, "<missing>") != b.get(k, "<missing>"))
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def read_metrics(run_dir: str | os.PathLike[str]) -> list[dict]:
     """The parsed lines of a run's metrics.jsonl (a torn last line is skipped)."""
     path = Path(run_dir) / "metrics.jsonl"
@@ -135,7 +127,7 @@ def read_metrics(run_dir: str | os.PathLike[str]) -> list[dict]:
 def _truncate_metrics(path: Path, chunks: int) -> None:
     """Keeps the first `chunks` chunks' lines of metrics.jsonl (what the restored checkpoint had written)."""
     kept = [line for line in read_metrics(path.parent) if line.get("chunk", math.inf) <= chunks]
-    _write_atomic(path, "".join(json.dumps(line) + "\n" for line in kept))
+    atomic_write_text(path, "".join(json.dumps(line) + "\n" for line in kept))
 
 
 def default_host_metrics(state: Any, metrics: dict) -> dict:
@@ -219,12 +211,12 @@ def _prepare_run_dir(run_dir: Path, config: dict, resume: bool) -> None:
                 f"{run_dir}: cannot resume, the config differs from the run's config.json in: {', '.join(diff)}"
             )
         if old.get(RUNTIME_KEY) != _jsonable(config.get(RUNTIME_KEY)):  # e.g. resumed on other devices
-            _write_atomic(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
+            atomic_write_text(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
         return
     if not resume and (cfg_path.exists() or (run_dir / "metrics.jsonl").exists()):
         raise FileExistsError(f"{run_dir}: already holds a run; resume it (--resume) or choose another run dir")
     run_dir.mkdir(parents=True, exist_ok=True)
-    _write_atomic(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
+    atomic_write_text(cfg_path, json.dumps(_jsonable(config), indent=2, sort_keys=True) + "\n")
 
 
 def _restore(learner: Learner, checkpointer: Checkpointer, key: jax.Array, best: _Best) -> tuple[Any, dict]:

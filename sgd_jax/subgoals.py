@@ -51,7 +51,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -65,6 +64,7 @@ from flax import struct
 
 from sgd_jax import dtw
 from sgd_jax import trajectories as tj
+from sgd_jax.atomic import atomic_write
 
 __all__ = [
     "PRESETS",
@@ -801,22 +801,9 @@ def score_subgoals(
 # Outputs and the CLI
 
 
-def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:
-    """Writes ``path`` through a temporary file in the same directory and renames it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, 0o644)  # mkstemp's 0600 is for the temporary name only
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _write_json(path: Path, obj: Any) -> None:
     text = json.dumps(obj, indent=2, allow_nan=True) + "\n"
-    _atomic_write(path, lambda f: f.write(text.encode()))
+    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def plot_subgoals(
@@ -848,7 +835,7 @@ def plot_subgoals(
         fig.savefig(f, format="png", dpi=120)
 
     try:
-        _atomic_write(path, write)
+        atomic_write(path, write)
     finally:
         plt.close(fig)
 
@@ -867,8 +854,8 @@ def write_outputs(
     truth_field = next((f for f in ("ring", "region") if f in tset.fields), None)
     truth = None if truth_field is None else tj.padded(tset, fields=[truth_field]).data[truth_field]
     scores = {"truth_field": truth_field, **score_subgoals(labels, pred, mask, truth)}
-    _atomic_write(run_dir / "labels.npy", lambda f: np.save(f, labels[mask].astype(np.int32)))
-    _atomic_write(run_dir / "predictions.npy", lambda f: np.save(f, pred[mask]))
+    atomic_write(run_dir / "labels.npy", lambda f: np.save(f, labels[mask].astype(np.int32)))
+    atomic_write(run_dir / "predictions.npy", lambda f: np.save(f, pred[mask]))
     records = history_records(state)
     _write_json(
         run_dir / "history.json",
@@ -937,7 +924,7 @@ def save_model(run_dir: str | os.PathLike[str], model: SubgoalModel) -> Path:
     if model.svdd is not None:
         payload["svdd"] = serialization.to_state_dict(jax.device_get(model.svdd))
     blob = serialization.msgpack_serialize(payload)
-    _atomic_write(run_dir / MODEL_FILE, lambda f: f.write(blob))
+    atomic_write(run_dir / MODEL_FILE, lambda f: f.write(blob))
     _write_json(run_dir / MODEL_META, meta)
     return run_dir / MODEL_META
 

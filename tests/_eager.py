@@ -2,8 +2,9 @@
 
 With jit disabled JAX still compiles every primitive it dispatches, once per shape and dtype (an unjitted Ant reset
 compiles about 1,200 of them, most of its ~60 s on a 2-core CPU). Inside `eager()` those compile with XLA's
-optimisation passes off (`jax_disable_most_optimizations`): a single primitive gains nothing from them. Jitted code
-elsewhere compiles as the project ships it.
+optimisation passes off (`jax_disable_most_optimizations`): a single primitive gains nothing from them. Whole
+jitted programs (jit-marked tests) compile as the project ships them. The flag is not part of JAX's cache keys, so a
+primitive first dispatched inside `eager()` keeps that executable when dispatched op by op elsewhere in the process.
 """
 
 import contextlib

@@ -1,8 +1,8 @@
 """Test configuration: the whole suite runs with jit disabled, as the project asks.
 
-A test that needs jit (long rollouts, training, jitted-vs-unjitted agreement) marks itself
-``@pytest.mark.jit``; the autouse fixture below then re-enables jit for that test only, and such a test runs its
-unjitted parts inside ``_eager.eager()``. Every other test runs inside ``eager()`` as a whole (jit off, primitives
+A test that needs jit (long rollouts, training, jitted-vs-unjitted agreement) marks itself ``@pytest.mark.jit``; the
+autouse fixture below then re-enables jit for that test only, and such a test runs its long unjitted parts (a whole
+env step) inside ``_eager.eager()``. Every other test runs inside ``eager()`` as a whole (jit off, primitives
 compiled without XLA's optimisation passes: see ``tests/_eager.py``).
 """
 

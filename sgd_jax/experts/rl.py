@@ -28,6 +28,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sgd_jax.atomic import atomic_write_bytes, atomic_write_text
+
 
 def train_expert(
     task: str,
@@ -135,10 +137,8 @@ def save_policy(policy: Policy, path: str | os.PathLike[str], *, overwrite: bool
     data = serialization.to_bytes({"params": policy.params, "obs_stats": policy.obs_stats})
     config = {k: v for k, v in policy.cfg.to_dict().items() if k not in train.RUN_LENGTH_FIELDS}
     text = json.dumps({"config": config, "meta": policy.meta}, indent=2, sort_keys=True) + "\n"
-    for final, payload in ((blob, data), (meta, text.encode())):
-        tmp = final.with_name(final.name + ".tmp")
-        tmp.write_bytes(payload)
-        os.replace(tmp, final)
+    atomic_write_bytes(blob, data)
+    atomic_write_text(meta, text)
     return blob
 
 
