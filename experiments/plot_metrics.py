@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from sgd_jax.atomic import atomic_write
+
 
 def read_metrics(path: str | Path) -> list[dict]:
     """The rows of `path` (a run directory or its metrics.jsonl), in order."""
@@ -55,8 +57,6 @@ def plot(rows: list[dict], keys: list[str], marks: list[int], out: str | Path, t
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    from sgd_jax.atomic import atomic_write
-
     try:
         atomic_write(Path(out), lambda f: fig.savefig(f, format="png", dpi=110))
     finally:
