@@ -28,6 +28,7 @@ jax.monitoring.register_event_duration_secs_listener(
 def test_cli_tiny_point_mass_two_seeds_then_evaluate_video_rollout_and_resume(tmp_path, capsys):
     run = tmp_path / "run"
     argv = ["--task", "point_mass", "--method", "dense", "--preset", "tiny", "--seeds", "2", "--run-dir", str(run)]
+    argv += ["--eval-every", "2"]
     assert train_cli.main(argv) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     cfg = train.load_run_config(run)
@@ -36,6 +37,11 @@ def test_cli_tiny_point_mass_two_seeds_then_evaluate_video_rollout_and_resume(tm
     assert [line["units"] for line in lines] == [400, 800] and summary["units"] == 800
     assert len(lines[-1]["per_seed"]["success_rate"]) == 2
     assert {"success_rate", "return", "dense_return", "episode_length", "loss/total", "entropy"} <= set(lines[-1])
+    assert "eval/success_rate" not in lines[0]  # evaluated every 2 chunks
+    per_seed = lines[-1]["eval/per_seed"]  # each seed's own evaluation, for curves' spread over seeds
+    assert {k: len(v) for k, v in per_seed.items()} == {"success_rate": 2, "discounted_return": 2, "episode_length": 2}
+    for key in per_seed:  # the same number of episodes a seed: the pooled mean is the mean of the seeds'
+        assert np.isclose(np.mean(per_seed[key]), lines[-1][f"eval/{key}"])
 
     video = tmp_path / "episode.mp4"
     assert evaluate_cli.main(["--run-dir", str(run), "--episodes", "3", "--video", str(video)]) == 0

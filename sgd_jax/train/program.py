@@ -64,10 +64,19 @@ class TrainFns:
         alone: no env reset, so loading a policy costs no trace of the batched training state."""
         return policy_template(self.static.network, self.static.obs)
 
-    def evaluate(self, state: TrainState) -> dict[str, float]:
-        """Host-side: the deterministic policy of every seed, `eval_episodes` fresh episodes each, summarised."""
+    def evaluate(self, state: TrainState) -> dict:
+        """Host-side: the deterministic policy of every seed, `eval_episodes` fresh episodes each, summarised (seeds
+        pooled, and `per_seed`: each seed's success rate, discounted return and episode length)."""
         keys = jax.random.split(jax.random.PRNGKey(self.cfg.seed + 7919), self.cfg.seeds)
-        return summarise_eval(self.evaluate_fn(state.params, state.obs_stats, keys))
+        result = jax.device_get(self.evaluate_fn(state.params, state.obs_stats, keys))
+        out: dict = summarise_eval(result)
+        # per seed (mean over its episodes), so a curve's spread over seeds is in metrics.jsonl ("eval/per_seed")
+        out["per_seed"] = {
+            "success_rate": np.mean(result.success, axis=1).tolist(),
+            "discounted_return": np.mean(result.discounted_return, axis=1).tolist(),
+            "episode_length": np.mean(result.length, axis=1).tolist(),
+        }
+        return out
 
     def learner(self, reward_params: Any = None) -> loop.Learner:
         """The `sgd_jax.loop.Learner` of this setup with the method's `reward_params` (an argument of the jit)."""
