@@ -21,23 +21,15 @@ A bad input is one line ``error: ...``, exit status 2, with nothing written (:mo
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from collections.abc import Sequence
-from pathlib import Path
-
-import jax
 
 from sgd_jax import data as tj
-from sgd_jax import loop
 from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, InputError, prog, run_command
 from sgd_jax.subgoals import svdd
 from sgd_jax.subgoals.config import PRESETS, SubgoalConfig
-from sgd_jax.subgoals.learner import make_learner
-from sgd_jax.subgoals.model_io import SubgoalModel, save_model
-from sgd_jax.subgoals.outputs import write_outputs
-from sgd_jax.subgoals.state import SubgoalData, prepare_data
+from sgd_jax.subgoals.discover import discover
 
 __all__ = ["build_parser", "main"]
 
@@ -62,10 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _inputs(
-    args: argparse.Namespace,
-) -> tuple[SubgoalConfig, svdd.SVDDConfig | None, tj.TrajectorySet, SubgoalData, jax.Array | None]:
-    """The configs, the set, its padded data and (unless ``--no-svdd``) its states; ValueError / OSError if bad."""
+def _inputs(args: argparse.Namespace) -> tuple[SubgoalConfig, svdd.SVDDConfig | None, tj.TrajectorySet]:
+    """The configs and the set; ValueError / OSError if bad (the set's own checks are `discover`'s)."""
     if args.iterations is not None and args.iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
     svdd_fields = given_fields(args, svdd.SVDDConfig, "svdd.")
@@ -74,9 +64,7 @@ def _inputs(
     cfg = SubgoalConfig.preset(args.preset, **given_fields(args, SubgoalConfig))
     svdd_cfg = None if args.no_svdd else svdd.SVDDConfig.preset(args.preset, **svdd_fields)
     tset = tj.load(args.trajectories, require=("obs",))
-    data = prepare_data(tset, cfg)
-    states = None if svdd_cfg is None else svdd.prepare_states(tset)
-    return cfg, svdd_cfg, tset, data, states
+    return cfg, svdd_cfg, tset
 
 
 @run_command
@@ -87,33 +75,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     shorter than ``--n-goals``) or a run directory that already holds a run (without ``--resume``) writes nothing.
     """
     args = build_parser().parse_args(argv)
-    cfg, svdd_cfg, tset, data, states = _inputs(args)
-    run_dir = Path(args.run_dir).absolute()
-    total = cfg.max_iterations if args.iterations is None else min(args.iterations, cfg.max_iterations)
-    config = {  # (not the iteration count: a resumed run may go on for longer)
-        "trajectories": str(Path(args.trajectories).absolute()),
-        "preset": args.preset,
-        "seed": args.seed,
-        "subgoals": dataclasses.asdict(cfg),
-    }
-    result = loop.run(  # a ValueError or FileExistsError here is raised before anything is written (its contract)
-        make_learner(data, cfg),
-        run_dir=run_dir,
-        total_units=total,
-        config=config,
-        resume=args.resume,
+    cfg, svdd_cfg, tset = _inputs(args)
+    out = discover(
+        tset,
+        args.run_dir,
+        cfg,
+        svdd_cfg,
+        trajectories=args.trajectories,
+        preset=args.preset,
+        iterations=args.iterations,
         seed=args.seed,
+        resume=args.resume,
         progress=not args.quiet,
     )
-    scores = write_outputs(run_dir, tset, data, result.state, cfg)
-    model = SubgoalModel(cfg=cfg, obs_shape=tuple(data.obs.shape[2:]), params=result.state.params)
-    if svdd_cfg is not None:
-        svdd_state = svdd.fit(
-            states, svdd_cfg, run_dir=run_dir / "svdd", resume=args.resume, seed=args.seed, progress=not args.quiet
-        )
-        model = dataclasses.replace(model, svdd_cfg=svdd_cfg, svdd=svdd_state.model, delta=float(svdd_state.delta))
-        scores["svdd"] = {"delta": float(svdd_state.delta), "quantile": svdd_cfg.quantile}
-    scores["model"] = str(save_model(run_dir, model))
-    history = json.loads((run_dir / "history.json").read_text())
-    print(json.dumps({"history": history, "scores": scores}, indent=2))
+    print(json.dumps(out, indent=2))
     return 0

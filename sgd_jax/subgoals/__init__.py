@@ -31,7 +31,8 @@ The modules, bottom-up (each imports only those below it; an import-linter contr
 - :mod:`.losses` (equipartition, CE, CASL), :mod:`.state` (the run's pytrees, :func:`prepare_data`);
 - :mod:`.inference` (the inference step: :func:`relabel`), :mod:`.svdd` (Deep SVDD, the out-of-set utility u_psi);
 - :mod:`.learner` (:func:`make_learner`), :mod:`.model_io` (:func:`save_model`, :func:`load_model`);
-- :mod:`.outputs` (what a run writes once it ends).
+- :mod:`.outputs` (what a run writes once it ends);
+- :mod:`.discover` (:func:`discover`: one set to one model directory, what the CLI and the pipeline run.
 
 The CLI, ``python -m sgd_jax.subgoals``, is :mod:`sgd_jax.cli.subgoals` (run directory, outputs and flags there).
 
@@ -40,6 +41,7 @@ Importing this package does nothing.
 
 from sgd_jax.subgoals import dtw, svdd
 from sgd_jax.subgoals.config import PRESETS, SubgoalConfig
+from sgd_jax.subgoals.discover import discover
 from sgd_jax.subgoals.inference import relabel
 from sgd_jax.subgoals.learner import history_records, init_state, make_learner, make_optimizer, train_chunk
 from sgd_jax.subgoals.losses import casl, cross_entropy, equipartition, loss_fn
@@ -100,4 +102,5 @@ __all__ = [
     "train_chunk",
     "uses_host_loop",
     "write_outputs",
+    "discover",
 ]
