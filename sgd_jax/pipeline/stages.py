@@ -1,0 +1,177 @@
+"""Stages: what runs need from a trajectory set (a BC policy, V_hat, a sub-goal model), computed once and reused.
+
+A stage is its kind (:data:`KINDS`: ``bc``, ``value``, ``subgoals``), its settings (a JSON object holding everything
+that decides what it computes: the task and its env options, the preset, the config overrides, the seed) and the
+set it reads, identified by :func:`sgd_jax.data.fingerprint` (its contents, not its path). Its directory is
+``ROOT/KIND-KEY``, KEY the first 12 hex digits of the SHA-256 of the three, so other settings or another set make
+another stage, never a stale reuse. :func:`ensure`:
+
+- builds a stage that does not exist yet (the kind's own run: ``sgd_jax.train.pretrain``, ``sgd_jax.train.value``,
+  ``sgd_jax.subgoals.discover``, through the one loop);
+- resumes one that was stopped (a run directory without ``stage.json``: the loop's ``--resume``, exact);
+- skips one whose ``stage.json`` records the same kind, settings and fingerprint, returning what it recorded;
+
+``stage.json`` (written last, atomically) holds the kind, the key, the settings, the set's path and fingerprint, the
+run's summary (the kind's ``eval.json`` or scores), the device and the wall time of the call that finished it. One
+process at a time per stage root: two processes building the same stage at once would share its run directory.
+
+The figure runners (``experiments/fig_*.py``) and the one-command pipeline use this module alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from sgd_jax import data
+from sgd_jax.core.atomic import atomic_write_text
+from sgd_jax.core.files import read_json
+from sgd_jax.core.jsonable import jsonable
+
+__all__ = ["KINDS", "STAGE_FILE", "StageResult", "ensure", "stage_dir", "stage_key"]
+
+STAGE_FILE = "stage.json"
+
+
+def _bc(tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any], resume: bool, progress: bool) -> dict:
+    from sgd_jax.agents.bc import BCConfig
+    from sgd_jax.train.pretrain import pretrain
+
+    sections = {k: dict(s[k]) for k in ("env", "network", "a2c") if s.get(k)}
+    return pretrain(
+        s["task"],
+        path,
+        run,
+        preset=s["preset"],
+        bc_cfg=BCConfig.preset(s["preset"], **dict(s.get("bc", {}))),
+        seed=int(s.get("seed", 0)),
+        eval_episodes=int(s.get("eval_episodes", 64)),
+        resume=resume,
+        progress=progress,
+        **sections,
+    )
+
+
+def _value(tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any], resume: bool, progress: bool) -> dict:
+    from sgd_jax.agents.value import ValueConfig
+    from sgd_jax.train.value import fit_value
+
+    return fit_value(
+        s["task"],
+        path,
+        run,
+        preset=s["preset"],
+        value_cfg=ValueConfig.preset(s["preset"], **dict(s.get("value", {}))),
+        discount=s.get("discount"),
+        seed=int(s.get("seed", 0)),
+        env=dict(s.get("env", {})),
+        resume=resume,
+        progress=progress,
+    )
+
+
+def _subgoals(
+    tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any], resume: bool, progress: bool
+) -> dict:
+    from sgd_jax.subgoals import svdd
+    from sgd_jax.subgoals.config import SubgoalConfig
+    from sgd_jax.subgoals.discover import discover
+
+    cfg = SubgoalConfig.preset(s["preset"], n_goals=int(s["n_goals"]), **dict(s.get("subgoals", {})))
+    svdd_cfg = None if s.get("svdd") is False else svdd.SVDDConfig.preset(s["preset"], **dict(s.get("svdd") or {}))
+    out = discover(
+        tset, run, cfg, svdd_cfg, trajectories=path, preset=s["preset"], seed=int(s.get("seed", 0)), resume=resume,
+        progress=progress,
+    )  # fmt: skip
+    return out["scores"]
+
+
+#: kind -> builder `(set, its path, run dir, settings, resume, progress) -> summary`. Settings each kind reads:
+#: bc: task, preset, env, network, a2c, bc (BCConfig overrides), seed, eval_episodes; value: task, preset, env,
+#: value (ValueConfig overrides), discount, seed; subgoals: preset, n_goals, subgoals (SubgoalConfig overrides),
+#: svdd (SVDDConfig overrides, or false: no u_psi), seed.
+KINDS: dict[str, Callable[..., dict]] = {"bc": _bc, "value": _value, "subgoals": _subgoals}
+
+
+@dataclasses.dataclass(frozen=True)
+class StageResult:
+    """A stage that is complete: its directory, its `stage.json` record, and whether this call built it."""
+
+    path: Path
+    record: dict
+    built: bool
+
+    @property
+    def summary(self) -> dict:
+        return self.record["result"]
+
+
+def _canonical(settings: Mapping[str, Any]) -> dict:
+    return json.loads(json.dumps(jsonable(dict(settings)), sort_keys=True))
+
+
+def stage_key(kind: str, settings: Mapping[str, Any], fingerprint: str) -> str:
+    """12 hex digits naming (kind, settings, set): equal inputs, equal key (key order and tuples do not matter)."""
+    blob = json.dumps({"kind": kind, "settings": _canonical(settings), "set": fingerprint}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+def stage_dir(root: str | os.PathLike[str], kind: str, settings: Mapping[str, Any], fingerprint: str) -> Path:
+    """Where the stage lives: ROOT/KIND-KEY."""
+    return Path(root) / f"{kind}-{stage_key(kind, settings, fingerprint)}"
+
+
+def _device() -> str:
+    import jax
+
+    return str(jax.devices()[0].device_kind)
+
+
+def ensure(
+    root: str | os.PathLike[str],
+    kind: str,
+    trajectories: str | os.PathLike[str],
+    settings: Mapping[str, Any],
+    *,
+    progress: bool = True,
+    tset: data.TrajectorySet | None = None,
+) -> StageResult:
+    """The stage `kind` of the set at `trajectories` with `settings` under `root`: skipped when complete, resumed
+    when stopped, built otherwise (see the module docstring). `tset`: the set already loaded from `trajectories`."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown stage kind {kind!r}: one of {sorted(KINDS)}")
+    tset = tset if tset is not None else data.load(trajectories)
+    fingerprint = data.fingerprint(tset)
+    settings = _canonical(settings)
+    path = stage_dir(root, kind, settings, fingerprint)
+    record_file = path / STAGE_FILE
+    if record_file.is_file():
+        record = read_json(record_file, "stage record")
+        if (record.get("kind"), record.get("settings"), record.get("trajectories", {}).get("fingerprint")) != (
+            kind,
+            settings,
+            fingerprint,
+        ):
+            raise ValueError(f"{record_file}: records another stage than (kind {kind!r}, these settings, this set)")
+        return StageResult(path, record, built=False)
+    resume = (path / "config.json").is_file()
+    t0 = time.perf_counter()
+    summary = KINDS[kind](tset, str(trajectories), path, settings, resume, progress)
+    record = {
+        "kind": kind,
+        "key": path.name.split("-", 1)[1],
+        "settings": settings,
+        "trajectories": {"path": str(Path(trajectories).absolute()), "fingerprint": fingerprint},
+        "result": jsonable(summary),
+        "device": _device(),
+        "wall_s_last_call": time.perf_counter() - t0,
+        "resumed": resume,
+    }
+    atomic_write_text(record_file, json.dumps(record, indent=2) + "\n")
+    return StageResult(path, record, built=True)
