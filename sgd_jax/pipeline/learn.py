@@ -1,0 +1,186 @@
+"""From demonstrations to a policy in one call: sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL on the sparse
+reward + the sub-goal reward (gated by u_psi: eq:1classextreward), optionally beside baselines at the same budget.
+
+:func:`learn` runs the stages through :mod:`sgd_jax.pipeline.stages` under ``RUN/stages/`` (so a rerun reuses what is
+complete, keyed by the set's fingerprint and the stage's settings, and continues what was stopped) and each RL run
+through :mod:`sgd_jax.pipeline.curves` under ``RUN/rl-METHOD/`` (resumed exactly, stopped by ``time_limit``). It
+writes ``RUN/learn.json`` (its config: a rerun must match it) and ``RUN/summary.json``: per method the deterministic
+policy's success rate, episode length and discounted return over ``eval_episodes`` fresh episodes a seed, the time of
+every stage, and where the artifacts are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from sgd_jax import data
+from sgd_jax.core.atomic import atomic_write_text
+from sgd_jax.core.errors import InputError
+from sgd_jax.core.files import read_json
+from sgd_jax.core.jsonable import jsonable
+from sgd_jax.pipeline import curves, stages
+
+__all__ = ["CONFIG_FILE", "LearnConfig", "learn"]
+
+CONFIG_FILE = "learn.json"
+#: methods whose reward reads the sub-goal model, and those whose reward reads V_hat
+SUBGOAL_METHODS = ("subgoal", "subgoal_svdd")
+VALUE_METHODS = ("value_reward", "aggrevated")
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnConfig:
+    """What `learn` runs. Attributes:
+    task: a registered task (``envs_mjx.register`` adds a user's own); trajectories: its set's directory;
+    n_goals: n_g; method: the method trained (``subgoal_svdd``: eq:1classextreward; ``subgoal``: eq:extreward);
+    compare: more methods at the same budget and from the same BC policy (e.g. ``("a2c",)``, the sparse baseline);
+    preset: network, BC, V_hat and A2C sizes; subgoal_preset: the sub-goal schedule (default: `preset`);
+    budget: env steps per seed (default: the preset's); seeds: seeds per method (one vmapped program);
+    env: the task's options (e.g. ``{"obs_type": "state"}``); eval_episodes: per seed, for BC's and the final
+    evaluations; time_limit: seconds each RL run may train in this call (0: no limit)."""
+
+    task: str
+    trajectories: str
+    n_goals: int
+    method: str = "subgoal_svdd"
+    compare: tuple[str, ...] = ()
+    preset: str = "default"
+    subgoal_preset: str | None = None
+    budget: int | None = None
+    seeds: int = 1
+    env: dict = dataclasses.field(default_factory=dict)
+    eval_episodes: int = 64
+    time_limit: float = 0.0
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return (self.method, *[m for m in self.compare if m != self.method])
+
+    def validate(self) -> None:
+        from sgd_jax.methods import REWARDS
+
+        unknown = [m for m in self.methods if m not in REWARDS]
+        if unknown:
+            raise InputError(f"unknown method(s) {unknown}: registered are {sorted(REWARDS)}")
+        for name in ("n_goals", "seeds", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.budget is not None and self.budget < 1:
+            raise InputError(f"budget must be >= 1 env step per seed, got {self.budget}")
+        if self.time_limit < 0:
+            raise InputError(f"time_limit must be >= 0, got {self.time_limit}")
+
+    def stage_settings(self) -> dict[str, dict]:
+        common = {"task": self.task, "preset": self.preset, "env": dict(self.env), "seed": 0}
+        svdd: Any = {} if "subgoal_svdd" in self.methods else False
+        sub = {"preset": self.subgoal_preset or self.preset, "n_goals": self.n_goals, "svdd": svdd, "seed": 0}
+        out = {"subgoals": sub, "bc": {**common, "eval_episodes": self.eval_episodes}, "value": common}
+        needed = {"bc"} | ({"subgoals"} if set(self.methods) & set(SUBGOAL_METHODS) else set())
+        needed |= {"value"} if set(self.methods) & set(VALUE_METHODS) else set()
+        return {kind: s for kind, s in out.items() if kind in needed}
+
+
+def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
+    record = run_dir / CONFIG_FILE
+    mine = jsonable(dataclasses.asdict(cfg))
+    if record.is_file():
+        theirs = read_json(record, "learn config")
+        if not resume:
+            raise InputError(f"{run_dir} already holds a learn run: continue it with --resume or choose another")
+        diff = sorted(k for k in set(mine) | set(theirs) if k != "time_limit" and mine.get(k) != theirs.get(k))
+        if diff:
+            pairs = ", ".join(f"{k}={theirs.get(k)!r} vs {mine.get(k)!r}" for k in diff)
+            raise InputError(f"{run_dir} holds a learn run of another config (there vs here: {pairs})")
+    elif run_dir.exists() and any(run_dir.iterdir()):
+        raise InputError(f"{run_dir} exists and is not a learn run directory: choose another --run-dir")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(record, json.dumps(mine, indent=2) + "\n")
+
+
+def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
+    """The set against the task, its env options and every method (BC's own check), before anything is written."""
+    from sgd_jax import train
+    from sgd_jax.train.network import policy_network
+    from sgd_jax.train.pretrain import check_set
+
+    for method in cfg.methods:
+        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env))  # a bad field: ValueError
+    env = train.make_env(cfg.task, run_cfg.env)
+    try:
+        check_set(tset, run_cfg, env, policy_network(run_cfg, env)[1])
+    except ValueError as e:
+        raise InputError(f"{cfg.trajectories}: {e}") from None
+
+
+def _say(msg: str, progress: bool) -> None:
+    if progress:
+        print(f"[learn] {msg}", file=sys.stderr, flush=True)
+
+
+def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult]) -> Any:
+    from sgd_jax import train
+
+    reward = {}
+    if method in SUBGOAL_METHODS:
+        reward = {"model_dir": str(st["subgoals"].path)}
+    elif method in VALUE_METHODS:
+        reward = {"model_dir": str(st["value"].path)}
+    section: dict[str, Any] = {"init_policy": str(st["bc"].path), "seeds": cfg.seeds, "time_limit": cfg.time_limit}
+    section["eval_episodes"] = cfg.eval_episodes
+    if cfg.budget is not None:
+        section["total_steps"] = cfg.budget * cfg.seeds
+    else:  # the preset's budget is per run: scale it by the seeds like an explicit one
+        base = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env))
+        section["total_steps"] = base.total_steps * cfg.seeds
+    return train.make_config(cfg.task, method, cfg.preset, train=section, env=dict(cfg.env), reward=reward)
+
+
+def _final_eval(run: Path, episodes: int) -> dict:
+    from sgd_jax.train.evaluate import evaluate_state, load_run
+
+    _, fns, state, step = load_run(run, user="learn")
+    res = evaluate_state(fns, state, episodes)
+    keys = ("success_rate", "episode_length", "discounted_return")
+    return {**{k: res[k] for k in keys}, "per_seed": [{k: s[k] for k in keys} for s in res["per_seed"]], "step": step}
+
+
+def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = False, progress: bool = True) -> dict:
+    """Runs the pipeline (the module docstring) into `run_dir`; returns what RUN/summary.json holds. Bad input
+    (the set, the config, a run directory of another config) raises before anything is written."""
+    cfg.validate()
+    run_dir = Path(run_dir)
+    tset = data.load(cfg.trajectories)
+    _check_set(cfg, tset)
+    if int(min(tset.lengths)) < cfg.n_goals:
+        raise InputError(f"{cfg.trajectories}: its shortest trajectory has {int(min(tset.lengths))} states, fewer "
+                         f"than n_goals = {cfg.n_goals}")  # fmt: skip
+    _check_run_dir(run_dir, cfg, resume)
+    settings = cfg.stage_settings()
+    n = len(settings) + len(cfg.methods)
+    times, st = {}, {}
+    for i, (kind, s) in enumerate(settings.items(), 1):
+        t0 = time.perf_counter()
+        _say(f"stage {i}/{n}: {kind}", progress)
+        st[kind] = stages.ensure(run_dir / "stages", kind, cfg.trajectories, s, progress=progress, tset=tset)
+        times[kind] = time.perf_counter() - t0
+        _say(f"stage {i}/{n}: {kind} {'built' if st[kind].built else 'reused'} in {times[kind]:.1f} s", progress)
+    out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "stages": {}, "methods": {}}
+    out["stages"] = {k: {"path": str(v.path), "seconds_this_call": times[k]} for k, v in st.items()}
+    out["bc"] = {k: st["bc"].summary["eval"][k] for k in curves.METRICS}
+    for j, method in enumerate(cfg.methods, len(settings) + 1):
+        _say(f"stage {j}/{n}: RL, {method}", progress)
+        rl_dir = run_dir / f"rl-{method}"
+        status = curves.run_curve(rl_dir, _rl_config(cfg, method, st), progress=progress)
+        entry = {"run_dir": str(rl_dir), **status}
+        if status["complete"]:
+            entry["eval"] = _final_eval(rl_dir, cfg.eval_episodes)
+        out["methods"][method] = entry
+    out["complete"] = all(m["complete"] for m in out["methods"].values())
+    atomic_write_text(run_dir / "summary.json", json.dumps(jsonable(out), indent=2) + "\n")
+    return out
