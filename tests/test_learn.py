@@ -1,0 +1,59 @@
+"""python -m sgd_jax.learn: the one command end to end (tiny, point_mass), reruns, bad input refused before writing."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from sgd_jax.cli import learn as learn_cli
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_bc import scripted_set  # noqa: E402
+
+TINY = ["--task", "point_mass", "--n-goals", "3", "--preset", "tiny", "--budget", "400", "--seeds", "2",
+        "--eval-episodes", "2", "--quiet"]  # fmt: skip
+
+
+@pytest.mark.jit
+def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
+    set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
+    run = tmp_path / "run"
+    argv = [*TINY, "--trajectories", str(set_dir), "--run-dir", str(run), "--compare", "a2c"]
+    assert learn_cli.main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["stages"]) == {"subgoals", "bc"} and out["complete"]
+    assert set(out["methods"]) == {"subgoal_svdd", "a2c"}
+    for entry in out["methods"].values():
+        assert entry["ran"] and entry["units"] == 800 and len(entry["eval"]["per_seed"]) == 2
+        assert 0.0 <= entry["eval"]["success_rate"] <= 1.0
+    model = json.loads((Path(out["stages"]["subgoals"]["path"]) / "model.json").read_text())
+    assert model.get("delta") is not None  # subgoal_svdd's stage fits u_psi
+    assert json.loads((run / "summary.json").read_text())["methods"].keys() == out["methods"].keys()
+
+    assert learn_cli.main(argv) == 2  # an existing run without --resume
+    assert "--resume" in capsys.readouterr().err
+    assert learn_cli.main([*argv, "--resume"]) == 0  # complete: every stage reused, no RL step
+    again = json.loads(capsys.readouterr().out)
+    assert not any(entry["ran"] for entry in again["methods"].values())
+    assert again["methods"]["a2c"]["eval"] == out["methods"]["a2c"]["eval"]
+    other = [*argv, "--resume", "--n-goals", "2"]
+    assert learn_cli.main(other) == 2 and "n_goals=3 vs 2" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--n-goals", "500"], "fewer than n_goals = 500"),
+        (["--method", "nope"], "unknown method"),
+        (["--budget", "0"], "budget must be >= 1"),
+        (["--task", "ball_maze"], "not 'ball_maze'"),
+    ],
+)
+def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, extra, message):
+    set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=4)
+    run = tmp_path / "run"
+    assert learn_cli.main([*TINY, "--trajectories", str(set_dir), "--run-dir", str(run), *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not run.exists()
