@@ -60,6 +60,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--eval-episodes", type=int, default=64, help="deterministic episodes a seed per evaluation")
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each curve may train in this call")
     p.add_argument("--only", nargs="+", default=None, metavar="TASK/METHOD", help="train these curves only")
+    p.add_argument("--kinds", nargs="+", default=None, choices=list(stages.KINDS), help="stages to compute (default: "
+                   "those the methods need; one process per kind may build a task's stages in parallel)")  # fmt: skip
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--stages-only", action="store_true", help="compute the stages, train nothing")
     mode.add_argument("--plot-only", action="store_true", help="write the figure from the curves as they are")
@@ -99,7 +101,7 @@ def stage_settings(args: argparse.Namespace, task: str) -> dict[str, dict]:
 def task_stages(args: argparse.Namespace, task: str, set_dir: Path) -> dict[str, stages.StageResult]:
     tset = data.load(set_dir)
     root = Path(args.out) / "stages"
-    kinds = {"bc"} | {METHODS[m] for m in args.methods if METHODS[m]}
+    kinds = set(args.kinds) if args.kinds else {"bc"} | {METHODS[m] for m in args.methods if METHODS[m]}
     out = {}
     for kind, settings in stage_settings(args, task).items():
         if kind in kinds:
