@@ -14,7 +14,11 @@ is lost). `RealResetWrapper` replaces it:
   first state;
 * keys stay raw `jax.random.PRNGKey` arrays (brax's wrappers read `rng.shape[:-1]`).
 
-`wrap_for_training(env, num_envs=...)` builds the whole stack: VmapWrapper -> EpisodeWrapper -> RealResetWrapper.
+`FrameStackWrapper` (on top, `frame_stack=k`) gives a policy the last k observations, newest last on the channel
+axis, so a single frame's missing velocity can be seen; it restarts with the first frame at every reset.
+
+`wrap_for_training(env, num_envs=...)` builds the whole stack: VmapWrapper -> EpisodeWrapper -> RealResetWrapper
+[-> FrameStackWrapper].
 """
 
 from __future__ import annotations
@@ -127,6 +131,46 @@ class RealResetWrapper(Wrapper):
         return state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
+def stack_frames(first: jax.Array, k: int) -> jax.Array:
+    """`first` `[..., C]` repeated k times on the last axis: `[..., k C]` (the stack at a reset)."""
+    return jp.concatenate([first] * k, axis=-1)
+
+
+def push_frame(stack: jax.Array, frame: jax.Array) -> jax.Array:
+    """`stack` `[..., k C]` with its oldest frame dropped and `frame` `[..., C]` appended (newest last)."""
+    return jp.concatenate([stack[..., frame.shape[-1] :], frame], axis=-1)
+
+
+class FrameStackWrapper(Wrapper):
+    """The last `k` observations of each env, concatenated on the last (channel) axis, newest last.
+
+    Wraps the batched training stack (after `RealResetWrapper`). At a reset, and on the step where an episode ends
+    (the new episode's first observation), the stack is that first observation repeated k times: no frame of the
+    old episode reaches the new one. `info["final_obs"]` is the stack the ending step really reached (the old
+    episode's last k - 1 observations and its real last one). The env below sees its own newest observation.
+    """
+
+    def __init__(self, env: Env, k: int):
+        super().__init__(env)
+        if k < 1:
+            raise ValueError(f"frame_stack must be >= 1, got {k}")
+        self.k = k
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        stack = stack_frames(state.obs, self.k)
+        return state.replace(obs=stack, info={**state.info, "final_obs": stack})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        prev = state.obs
+        frame_size = prev.shape[-1] // self.k
+        state = self.env.step(state.replace(obs=prev[..., prev.shape[-1] - frame_size :]), action)
+        done = state.done.astype(bool)
+        final = push_frame(prev, state.info["final_obs"])
+        stack = _where_done(done, stack_frames(state.obs, self.k), push_frame(prev, state.obs))
+        return state.replace(obs=stack, info={**state.info, "final_obs": final})
+
+
 def wrap_for_training(
     env: Env,
     *,
@@ -135,8 +179,10 @@ def wrap_for_training(
     reset_mode: str = "fresh",
     pool_size: int = 256,
     pool_refresh: int = 4,
+    frame_stack: int = 1,
 ) -> Wrapper:
-    """The training stack: `VmapWrapper` -> `EpisodeWrapper` (time limit, `info["truncation"]`) -> `RealResetWrapper`.
+    """The training stack: `VmapWrapper` -> `EpisodeWrapper` (time limit, `info["truncation"]`) -> `RealResetWrapper`
+    (-> `FrameStackWrapper` when `frame_stack` > 1).
 
     `reset(keys)` takes one raw key per env, `[num_envs, 2]` (e.g. `jax.random.split(key, num_envs)`).
     `episode_length` defaults to the task config's.
@@ -147,4 +193,5 @@ def wrap_for_training(
         raise ValueError(f"episode_length must be positive, got {episode_length}")
     wrapped = VmapWrapper(env)
     wrapped = EpisodeWrapper(wrapped, episode_length, action_repeat)
-    return RealResetWrapper(wrapped, mode=reset_mode, pool_size=pool_size, pool_refresh=pool_refresh)
+    wrapped = RealResetWrapper(wrapped, mode=reset_mode, pool_size=pool_size, pool_refresh=pool_refresh)
+    return FrameStackWrapper(wrapped, frame_stack) if frame_stack > 1 else wrapped
