@@ -23,15 +23,19 @@ Where an episode ends, ``Phi(s')`` is:
   episodic form of Ng et al. (1999), which keeps the optimal policies exactly, but pays ``-(n_g - 1)`` at once for
   finishing from the last sub-goal (the sparse reward +1 does not make up for it), so it discourages finishing.
 
-Non-finite observations have ``Phi = 0``. Observations reach pi_phi (and u_psi) *raw*, exactly as in the trajectory
-set they were trained on: pass the env's observations, not the agent's normalised ones (images: the env's uint8
-frames and the set's float32 copies of them are the same input, see :class:`sgd_jax.subgoals.ConvTorso`).
+Non-finite observations have ``Phi = 0``. Pass the env's raw observations, in the units of the trajectory set the
+model was trained on, not the agent's normalised ones: a model trained with ``SubgoalConfig.standardize`` carries its
+own input statistics (``reward_params["obs_norm"]``), applied here exactly as in training
+(:func:`sgd_jax.subgoals.standardize`); one without them (or saved before they existed) takes the states as they
+are (images: the env's uint8 frames and the set's float32 copies of them are the same input, see
+:class:`sgd_jax.subgoals.ConvTorso`).
 
 Everything here is pure and jittable: ``reward_fn(reward_params, transition) -> reward [...]`` over any leading dims,
-with ``reward_params = {"classifier": params, "svdd": SVDDModel, "delta": float32 []}`` (the last two only with
-``use_utility``) a pytree argument. :func:`make_subgoal_reward` builds a reward_fn; :func:`subgoal` and
-:func:`subgoal_svdd` are factories for :data:`sgd_jax.methods.REWARDS` (``(cfg, env, **kw) -> (reward_fn,
-reward_params)``, loading a model saved by ``python -m sgd_jax.subgoals``); :func:`register` adds them to a registry.
+with ``reward_params = {"classifier": params, "obs_norm": {"mean", "std"}, "svdd": SVDDModel, "delta": float32 []}``
+(``obs_norm`` only for a standardised model, the last two only with ``use_utility``) a pytree argument.
+:func:`make_subgoal_reward` builds a reward_fn; :func:`subgoal` and :func:`subgoal_svdd` are factories for
+:data:`sgd_jax.methods.REWARDS` (``(cfg, env, **kw) -> (reward_fn, reward_params)``, loading a model saved by
+``python -m sgd_jax.subgoals``); :func:`register` adds them to a registry.
 Importing this module registers nothing.
 """
 
@@ -104,13 +108,20 @@ def _flat(obs: jax.Array, obs_shape: Sequence[int]) -> tuple[jax.Array, tuple[in
 
 
 def potential(
-    classifier_params: Any, network: subgoals.SubgoalNet, obs: jax.Array, obs_shape: Sequence[int]
+    classifier_params: Any,
+    network: subgoals.SubgoalNet,
+    obs: jax.Array,
+    obs_shape: Sequence[int],
+    obs_norm: Any = None,
 ) -> jax.Array:
     """``eq:extreward``'s ``Phi(s) = argmax_j pi_phi(j | s)`` as float32 ``[...]`` for ``obs`` ``[..., *obs_shape]``.
 
-    Non-finite states get 0.
+    ``obs_norm``: ``{"mean", "std"}``, the model's input standardisation, or None (raw states). Non-finite states
+    get 0.
     """
     x, lead, finite = _flat(obs, obs_shape)
+    if obs_norm is not None:
+        x = subgoals.standardize(x, obs_norm["mean"], obs_norm["std"])
     logits, _ = network.apply(classifier_params, x)
     phi = jnp.where(finite, jnp.argmax(logits, axis=-1), 0).astype(jnp.float32)
     return phi.reshape(lead)
@@ -144,7 +155,7 @@ def make_potential(
     support_fn = make_support(obs_shape, svdd) if use_utility else None
 
     def potential_fn(reward_params: Any, obs: jax.Array) -> jax.Array:
-        phi = potential(reward_params["classifier"], network, obs, obs_shape)
+        phi = potential(reward_params["classifier"], network, obs, obs_shape, reward_params.get("obs_norm"))
         if support_fn is None:
             return phi
         return jnp.where(support_fn(reward_params, obs), phi, 0.0)
@@ -203,8 +214,11 @@ def make_subgoal_reward(
 
 
 def reward_params_of(model: subgoals.SubgoalModel, *, use_utility: bool = False) -> dict[str, Any]:
-    """``reward_params`` for a saved model: ``{"classifier"}``, plus ``{"svdd", "delta"}`` with ``use_utility``."""
+    """``reward_params`` for a saved model: ``{"classifier"}``, plus ``{"obs_norm"}`` for a standardised model and
+    ``{"svdd", "delta"}`` with ``use_utility``."""
     params: dict[str, Any] = {"classifier": jax.tree.map(jnp.asarray, model.params)}
+    if model.obs_mean is not None:
+        params["obs_norm"] = {"mean": jnp.asarray(model.obs_mean), "std": jnp.asarray(model.obs_std)}
     if use_utility:
         if model.svdd is None or model.delta is None:
             raise ValueError(

@@ -19,8 +19,11 @@ moments (``optax.chain(optax.add_decayed_weights(wd), optax.adam(lr))``), i.e. L
 decoupled decay.
 
 One training loop: :func:`make_learner` returns a :class:`sgd_jax.loop.Learner` (see :mod:`.learner`).
-Observations are the raw states (or images) as stored in the trajectory set: no normalisation. Whoever evaluates
-pi_phi elsewhere (the shaped rewards) must feed states in the same units.
+Observations are the states (or images) as stored in the trajectory set, standardised per feature by the set's mean
+and standard deviation when ``SubgoalConfig.standardize`` is set (the ``default`` preset sets it, and ``bias``;
+states only; the statistics are saved with the model). Whoever evaluates pi_phi elsewhere (the shaped rewards) must
+feed the raw states and apply the model's statistics (:func:`standardize`), as
+:mod:`sgd_jax.methods.subgoal_rewards` does.
 
 The modules, bottom-up (each imports only those below it; an import-linter contract checks it):
 
@@ -54,11 +57,12 @@ from sgd_jax.subgoals.networks import (
     make_network,
     normalized_gaussian,
     predict_logits,
+    standardize,
 )
 from sgd_jax.subgoals.outputs import write_outputs
 from sgd_jax.subgoals.plots import plot_subgoals
 from sgd_jax.subgoals.scores import best_match_accuracy, monotonicity, nmi, purity, score_subgoals
-from sgd_jax.subgoals.state import RelabelHistory, SubgoalData, SubgoalState, prepare_data
+from sgd_jax.subgoals.state import RelabelHistory, SubgoalData, SubgoalState, obs_statistics, prepare_data
 from sgd_jax.subgoals.training import host_loop_chunk, l2_adam, uses_host_loop
 
 __all__ = [
@@ -90,6 +94,7 @@ __all__ = [
     "make_optimizer",
     "monotonicity",
     "nmi",
+    "obs_statistics",
     "normalized_gaussian",
     "plot_subgoals",
     "predict_logits",
@@ -98,6 +103,7 @@ __all__ = [
     "relabel",
     "save_model",
     "score_subgoals",
+    "standardize",
     "svdd",
     "train_chunk",
     "uses_host_loop",

@@ -17,7 +17,13 @@ class SubgoalConfig:
     Attributes:
       n_goals: n_g, the number of sub-goals.
       network: ``"auto"`` (MLP for ``[obs_dim]`` states, conv net for ``[H, W, C]`` images), ``"mlp"`` or ``"conv"``.
-      hidden: the MLP's hidden widths (bias-free, ReLU); the last is the feature layer CASL uses.
+      hidden: the MLP's hidden widths (ReLU; bias-free unless ``bias``); the last is the feature layer CASL uses.
+      bias: give the MLP's hidden layers biases. Without them the MLP is positively homogeneous (``f(c s) = c f(s)``
+        for ``c > 0``), so its argmax is constant along every ray from the origin of the input space: it cannot tell
+        apart concentric regions such as ball_maze's rings (states only; the conv net stays bias-free).
+      standardize: feed the MLP the states standardised by the set's per-feature mean and standard deviation
+        (computed once by :func:`sgd_jax.subgoals.state.prepare_data`, fixed, saved with the model and applied by
+        the shaped rewards). States only: images are scaled by the conv torso.
       conv_fc: the conv net's fully connected feature width (after conv 16 8x8/4, conv 32 4x4/2).
       batch_size: B, trajectories per SGD iteration (>= 2: CASL compares pairs).
       learning_rate: Adam's step size.
@@ -46,6 +52,8 @@ class SubgoalConfig:
     network: str = "auto"
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
+    bias: bool = False
+    standardize: bool = False
     batch_size: int = 10
     learning_rate: float = 1e-4
     weight_decay: float = 5e-4
@@ -114,8 +122,12 @@ PRESETS: dict[str, SubgoalConfig] = {
         max_rounds=8,
         iterations_per_chunk=100,
     ),
-    # A CPU: the authors' optimiser and batch, an eighth of the schedule at three times the step size.
+    # A CPU: the authors' optimiser and batch, an eighth of the schedule at three times the step size; biases and
+    # standardised states (the authors' bias-free MLP on raw states cannot separate ball_maze's concentric rings:
+    # classifier NMI vs the rings 0.25 -> 0.83 on 100 RL-expert trajectories, n_g = 4, issue 18).
     "default": SubgoalConfig(
+        bias=True,
+        standardize=True,
         learning_rate=3e-4,
         first_relabel=1000,
         relabel_every=500,

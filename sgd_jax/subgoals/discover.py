@@ -63,7 +63,13 @@ def discover(
         progress=progress,
     )
     scores = write_outputs(run_dir, tset, data, result.state, cfg)
-    model = SubgoalModel(cfg=cfg, obs_shape=tuple(data.obs.shape[2:]), params=result.state.params)
+    model = SubgoalModel(
+        cfg=cfg,
+        obs_shape=tuple(data.obs.shape[2:]),
+        params=result.state.params,
+        obs_mean=data.obs_mean,
+        obs_std=data.obs_std,
+    )
     if svdd_cfg is not None:
         svdd_state = svdd.fit(states, svdd_cfg, run_dir=run_dir / "svdd", resume=resume, seed=seed, progress=progress)
         model = dataclasses.replace(model, svdd_cfg=svdd_cfg, svdd=svdd_state.model, delta=float(svdd_state.delta))

@@ -4,7 +4,9 @@ loads).
 ``model.json`` holds the format tag and version, the per-step observation shape, the classifier's
 :class:`~sgd_jax.subgoals.config.SubgoalConfig`, the Deep SVDD config (or null) and its threshold ``delta``;
 ``model.msgpack`` the flax parameters (``classifier``: pi_phi's variables, ``svdd``: the
-:class:`~sgd_jax.subgoals.svdd.SVDDModel`'s state dict, when there is one).
+:class:`~sgd_jax.subgoals.svdd.SVDDModel`'s state dict, when there is one; ``obs_norm``: ``{"mean", "std"}``, the
+classifier's input standardisation, when it was trained with ``standardize``). A model without ``obs_norm`` (saved
+before it existed, or trained without it) takes the states raw.
 """
 
 from __future__ import annotations
@@ -17,12 +19,13 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import serialization
 
 from sgd_jax.core.atomic import atomic_write, atomic_write_text
 from sgd_jax.core.files import SUBGOAL_RUN, InputFileError, read_json, read_msgpack, require_dir
 from sgd_jax.subgoals.config import SubgoalConfig
-from sgd_jax.subgoals.networks import make_network
+from sgd_jax.subgoals.networks import is_image, make_network
 from sgd_jax.subgoals.svdd import SVDDConfig, SVDDModel
 from sgd_jax.subgoals.svdd import make_network as svdd_network
 
@@ -38,6 +41,8 @@ class SubgoalModel:
     Attributes:
       cfg: the classifier's config. obs_shape: per-step observation shape. params: pi_phi's flax variables.
       svdd_cfg, svdd, delta: the Deep SVDD config, :class:`sgd_jax.subgoals.svdd.SVDDModel` and threshold, or None.
+      obs_mean, obs_std: ``[*obs_shape]``: pi_phi sees ``(s - obs_mean) / obs_std``
+        (:func:`sgd_jax.subgoals.networks.standardize`); None: the raw states.
     """
 
     cfg: SubgoalConfig
@@ -46,6 +51,8 @@ class SubgoalModel:
     svdd_cfg: SVDDConfig | None = None
     svdd: SVDDModel | None = None
     delta: float | None = None
+    obs_mean: Any = None
+    obs_std: Any = None
 
 
 def save_model(run_dir: str | os.PathLike[str], model: SubgoalModel) -> Path:
@@ -62,6 +69,11 @@ def save_model(run_dir: str | os.PathLike[str], model: SubgoalModel) -> Path:
     payload = {"classifier": jax.device_get(model.params)}
     if model.svdd is not None:
         payload["svdd"] = serialization.to_state_dict(jax.device_get(model.svdd))
+    if (model.obs_mean is None) != (model.obs_std is None):
+        raise ValueError("obs_mean and obs_std go together: give both or neither")
+    if model.obs_mean is not None:
+        mean, std = np.asarray(model.obs_mean, np.float32), np.asarray(model.obs_std, np.float32)
+        payload["obs_norm"] = {"mean": mean, "std": std}
     blob = serialization.msgpack_serialize(payload)
     atomic_write(run_dir / MODEL_FILE, lambda f: f.write(blob))
     atomic_write_text(run_dir / MODEL_META, json.dumps(meta, indent=2, allow_nan=True) + "\n")
@@ -101,6 +113,7 @@ def _model_of(meta: dict[str, Any], payload: dict[str, Any]) -> SubgoalModel:
         svdd_cfg = SVDDConfig(**meta["svdd"])
         svdd = SVDDModel(**payload["svdd"])
     delta = meta["delta"]
+    norm = payload.get("obs_norm")
     return SubgoalModel(
         cfg=SubgoalConfig(**meta["subgoals"]),
         obs_shape=tuple(int(d) for d in meta["obs_shape"]),
@@ -108,6 +121,8 @@ def _model_of(meta: dict[str, Any], payload: dict[str, Any]) -> SubgoalModel:
         svdd_cfg=svdd_cfg,
         svdd=svdd,
         delta=None if delta is None else float(delta),
+        obs_mean=None if norm is None else np.asarray(norm["mean"], np.float32),
+        obs_std=None if norm is None else np.asarray(norm["std"], np.float32),
     )
 
 
@@ -128,6 +143,11 @@ def _check_shapes(model: SubgoalModel, blob_path: Path) -> None:
         stats = jax.ShapeDtypeStruct(model.obs_shape, jnp.float32)
         want["svdd"] = SVDDModel(params=svdd_params, center=center, mean=stats, std=stats)
         got["svdd"] = model.svdd
+    if model.cfg.standardize and model.obs_mean is None and not is_image(model.obs_shape, model.cfg.network):
+        raise InputFileError(blob_path, "model.json says standardize, yet the file holds no obs_norm statistics")
+    if model.obs_mean is not None:
+        stats = jax.ShapeDtypeStruct(model.obs_shape, jnp.float32)
+        want["obs_norm"], got["obs_norm"] = (stats, stats), (model.obs_mean, model.obs_std)
     for name in want:
         if _shapes(got[name]) != _shapes(want[name]):
             raise InputFileError(blob_path, f"the {name} parameters do not match the network model.json describes")

@@ -1,7 +1,10 @@
 """The bias-free networks of the package: the torsos, pi_phi (:class:`SubgoalNet`) and its batched forward pass.
 
 Both the classifier pi_phi and Deep SVDD's f_psi (:mod:`sgd_jax.subgoals.svdd`) build on :class:`MLPTorso` (states)
-or :class:`ConvTorso` (images). Both are bias-free (Deep SVDD needs it) with the authors' inits; A2C's conv torso
+or :class:`ConvTorso` (images). Both are bias-free (Deep SVDD needs it) with the authors' inits, except pi_phi's MLP
+with ``SubgoalConfig.bias`` (a bias-free ReLU MLP's argmax is constant along rays from the origin, see the config;
+the biases are ``MLPTorso_0/Dense_i/bias``, zero-initialised); :func:`standardize` is the optional input
+standardisation (``SubgoalConfig.standardize``); A2C's conv torso
 (:mod:`sgd_jax.agents.a2c.networks`: biases, orthogonal init) differs on purpose. The flax module and parameter names
 (``MLPTorso_0/Dense_0``, ``ConvTorso_0/Conv_0``, ``Dense_0``, ...) are what saved models hold: keep them.
 """
@@ -28,6 +31,7 @@ __all__ = [
     "make_network",
     "normalized_gaussian",
     "predict_logits",
+    "standardize",
 ]
 
 
@@ -45,14 +49,16 @@ def normalized_gaussian(gain: float = math.sqrt(2.0)) -> Callable[..., jax.Array
 
 
 class MLPTorso(nn.Module):
-    """Bias-free ReLU MLP ``[..., obs_dim] -> [..., hidden[-1]]`` (the authors' ``in -> 200 -> 200 -> 128``)."""
+    """ReLU MLP ``[..., obs_dim] -> [..., hidden[-1]]`` (the authors' ``in -> 200 -> 200 -> 128``), bias-free unless
+    ``bias`` (zero-initialised biases on every layer)."""
 
     hidden: tuple[int, ...] = (200, 200, 128)
+    bias: bool = False
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for width in self.hidden:
-            x = nn.relu(nn.Dense(width, use_bias=False, kernel_init=normalized_gaussian())(x))
+            x = nn.relu(nn.Dense(width, use_bias=self.bias, kernel_init=normalized_gaussian())(x))
         return x
 
 
@@ -99,6 +105,7 @@ class SubgoalNet(nn.Module):
     conv: bool = False
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
+    bias: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -106,7 +113,7 @@ class SubgoalNet(nn.Module):
             features = ConvTorso(self.conv_fc)(obs)
             init = nn.initializers.xavier_uniform()
         else:
-            features = MLPTorso(self.hidden)(obs)
+            features = MLPTorso(self.hidden, self.bias)(obs)
             init = normalized_gaussian()
         logits = nn.Dense(self.n_goals, use_bias=False, kernel_init=init)(features)
         return logits, features
@@ -135,8 +142,17 @@ def is_image(obs_shape: Sequence[int], network: str = "auto") -> bool:
 
 
 def make_network(cfg: SubgoalConfig, obs_shape: Sequence[int]) -> SubgoalNet:
-    """The classifier for per-step observations of shape ``obs_shape``."""
-    return SubgoalNet(cfg.n_goals, conv=is_image(obs_shape, cfg.network), hidden=cfg.hidden, conv_fc=cfg.conv_fc)
+    """The classifier for per-step observations of shape ``obs_shape`` (biases only on the MLP, with ``cfg.bias``)."""
+    conv = is_image(obs_shape, cfg.network)
+    return SubgoalNet(cfg.n_goals, conv=conv, hidden=cfg.hidden, conv_fc=cfg.conv_fc, bias=cfg.bias and not conv)
+
+
+def standardize(obs: jax.Array, mean: jax.Array | None, std: jax.Array | None) -> jax.Array:
+    """The classifier's input: ``(obs - mean) / std`` (``[..., *obs_shape]``, float32), or ``obs`` unchanged when the
+    statistics are None (a model trained without ``standardize``, or saved before it existed)."""
+    if mean is None or std is None:
+        return obs
+    return (jnp.asarray(obs, jnp.float32) - mean) / std
 
 
 def predict_logits(params: Any, network: SubgoalNet, obs: jax.Array, eval_batch: int = 32) -> jax.Array:

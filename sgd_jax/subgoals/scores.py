@@ -1,8 +1,8 @@
 """Scoring discovered sub-goals (host side, NumPy / SciPy; SciPy comes with jax).
 
-:func:`score_subgoals` is what a run writes to ``scores.json``: the monotonicity of the classifier's argmax along
-the trajectories, and where the set has a true sub-goal field (``ring``, ``region``) NMI, best-match accuracy and
-purity of the DTW labels and of the classifier against it.
+:func:`score_subgoals` is what a run writes to ``scores.json``: the monotonicity of the classifier's argmax (and of
+the DTW labels, monotone by construction: a check) along the trajectories, and where the set has a true sub-goal
+field (``ring``, ``region``) NMI, best-match accuracy and purity of the DTW labels and of the classifier against it.
 """
 
 from __future__ import annotations
@@ -82,7 +82,10 @@ def score_subgoals(
       labels: DTW labels ``[N, T]``. pred: argmax pi_phi ``[N, T]``. mask: bool ``[N, T]``. truth: true sub-goal
         (e.g. ball_maze's ring) ``[N, T]`` or None.
     """
-    out: dict[str, Any] = {"classifier_monotonicity": monotonicity(pred, mask)}
+    out: dict[str, Any] = {
+        "classifier_monotonicity": monotonicity(pred, mask),
+        "labels_monotonicity": monotonicity(labels, mask),
+    }
     if truth is not None:
         for name, lab in (("labels", labels), ("classifier", pred)):
             a, b = np.asarray(lab)[mask], np.asarray(truth)[mask]

@@ -12,9 +12,9 @@ from flax import struct
 
 from sgd_jax import data as tj
 from sgd_jax.subgoals.config import SubgoalConfig
-from sgd_jax.subgoals.networks import is_image
+from sgd_jax.subgoals.networks import is_image, standardize
 
-__all__ = ["RelabelHistory", "SubgoalData", "SubgoalState", "prepare_data"]
+__all__ = ["RelabelHistory", "SubgoalData", "SubgoalState", "obs_statistics", "prepare_data"]
 
 
 @struct.dataclass
@@ -22,12 +22,16 @@ class SubgoalData:
     """The padded trajectory set, held on device.
 
     Attributes:
-      obs: ``[N, T_max, *obs_shape]`` (zeros on padding). mask: bool ``[N, T_max]``. lengths: int32 ``[N]``.
+      obs: ``[N, T_max, *obs_shape]``, the classifier's inputs: the set's states, standardised by ``obs_mean`` and
+        ``obs_std`` when they are set (zeros on padding). mask: bool ``[N, T_max]``. lengths: int32 ``[N]``.
+      obs_mean, obs_std: float32 ``[*obs_shape]``, the standardisation (``SubgoalConfig.standardize``), or None.
     """
 
     obs: jax.Array
     mask: jax.Array
     lengths: jax.Array
+    obs_mean: jax.Array | None = None
+    obs_std: jax.Array | None = None
 
 
 @struct.dataclass
@@ -112,6 +116,18 @@ def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig) -> SubgoalData:
             i = int(np.searchsorted(tset.offsets, row, side="right") - 1)
             raise ValueError(f"non-finite (NaN or inf) state in trajectory {i} at step {row - int(tset.offsets[i])}")
     batch = tj.padded(tset, fields=["obs"])
-    return SubgoalData(
-        obs=jnp.asarray(batch.data["obs"]), mask=jnp.asarray(batch.mask), lengths=jnp.asarray(batch.lengths, jnp.int32)
-    )
+    obs, mask = jnp.asarray(batch.data["obs"]), jnp.asarray(batch.mask)
+    mean = std = None
+    if cfg.standardize and not is_image(obs.shape[2:], cfg.network):
+        mean, std = obs_statistics(tset.fields["obs"])
+        obs = jnp.where(mask.reshape(*mask.shape, *(1,) * (obs.ndim - 2)), standardize(obs, mean, std), 0.0)
+    return SubgoalData(obs=obs, mask=mask, lengths=jnp.asarray(batch.lengths, jnp.int32), obs_mean=mean, obs_std=std)
+
+
+def obs_statistics(states: np.ndarray) -> tuple[jax.Array, jax.Array]:
+    """Per-feature mean and standard deviation (float32 ``[*obs_shape]``) of ``states`` ``[S, *obs_shape]``, the real
+    steps only (computed in float64); a feature with std below 1e-6 (constant) gets std 1."""
+    x = np.asarray(states, np.float64)
+    mean, std = x.mean(axis=0), x.std(axis=0)
+    std = np.where(std > 1e-6, std, 1.0)
+    return jnp.asarray(mean, jnp.float32), jnp.asarray(std, jnp.float32)
