@@ -111,3 +111,16 @@ def test_fig_baselines_tiny_point_mass_then_resumes_nothing(tmp_path, capsys):
     assert fig.main(argv) == 0  # everything is complete: stages reused, no curve trains
     out = capsys.readouterr().out
     assert out.count('"ran": false') == 4 and "reused" in out and "built" not in out
+
+
+def test_a_preset_whose_values_change_makes_another_stage(monkeypatch):
+    import dataclasses
+
+    from sgd_jax.subgoals import config as sg_config
+
+    settings = {"preset": "tiny", "n_goals": 3, "svdd": False}
+    before = stages.stage_dir("root", "subgoals", settings, "fp")
+    assert stages.stage_dir("root", "subgoals", dict(settings), "fp") == before
+    changed = dataclasses.replace(sg_config.PRESETS["tiny"], bias=not sg_config.PRESETS["tiny"].bias)
+    monkeypatch.setitem(sg_config.PRESETS, "tiny", changed)
+    assert stages.stage_dir("root", "subgoals", settings, "fp") != before

@@ -3,8 +3,9 @@
 A stage is its kind (:data:`KINDS`: ``bc``, ``value``, ``subgoals``), its settings (a JSON object holding everything
 that decides what it computes: the task and its env options, the preset, the config overrides, the seed) and the
 set it reads, identified by :func:`sgd_jax.data.fingerprint` (its contents, not its path). Its directory is
-``ROOT/KIND-KEY``, KEY the first 12 hex digits of the SHA-256 of the three, so other settings or another set make
-another stage, never a stale reuse. :func:`ensure`:
+``ROOT/KIND-KEY``, KEY the first 12 hex digits of the SHA-256 of the three and of the full configs the settings'
+preset resolves to, so other settings, another set or a preset whose values changed make another stage, never a
+stale reuse. :func:`ensure`:
 
 - builds a stage that does not exist yet (the kind's own run: ``sgd_jax.train.pretrain``, ``sgd_jax.train.value``,
   ``sgd_jax.subgoals.discover``, through the one loop);
@@ -92,11 +93,48 @@ def _subgoals(
     return out["scores"]
 
 
+def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
+    """What a stage's settings expand to (the presets' full configs), so that a preset whose values change makes
+    another stage rather than reusing one built under the old values."""
+    if kind == "subgoals":
+        from sgd_jax.subgoals import svdd
+        from sgd_jax.subgoals.config import SubgoalConfig
+
+        cfg = SubgoalConfig.preset(s["preset"], n_goals=int(s["n_goals"]), **dict(s.get("subgoals", {})))
+        sv = None if s.get("svdd") is False else svdd.SVDDConfig.preset(s["preset"], **dict(s.get("svdd") or {}))
+        return {"subgoals": dataclasses.asdict(cfg), "svdd": None if sv is None else dataclasses.asdict(sv)}
+    from sgd_jax import train
+
+    run = train.make_config(
+        s["task"],
+        "sparse",
+        s["preset"],
+        env=dict(s.get("env", {})),
+        network=dict(s.get("network", {})),
+        a2c=dict(s.get("a2c", {})),
+    )
+    out: dict[str, Any] = {
+        "network": dataclasses.asdict(run.network),
+        "a2c": dataclasses.asdict(run.a2c),
+        "env": dict(run.env),
+    }
+    if kind == "bc":
+        from sgd_jax.agents.bc import BCConfig
+
+        out["bc"] = dataclasses.asdict(BCConfig.preset(s["preset"], **dict(s.get("bc", {}))))
+    else:
+        from sgd_jax.agents.value import ValueConfig
+
+        out["value"] = dataclasses.asdict(ValueConfig.preset(s["preset"], **dict(s.get("value", {}))))
+    return out
+
+
 #: kind -> builder `(set, its path, run dir, settings, resume, progress) -> summary`. Settings each kind reads:
 #: bc: task, preset, env, network, a2c, bc (BCConfig overrides), seed, eval_episodes; value: task, preset, env,
 #: value (ValueConfig overrides), discount, seed; subgoals: preset, n_goals, subgoals (SubgoalConfig overrides),
 #: svdd (SVDDConfig overrides, or false: no u_psi), seed.
 KINDS: dict[str, Callable[..., dict]] = {"bc": _bc, "value": _value, "subgoals": _subgoals}
+_RESOLVED = ("bc", "value", "subgoals")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,15 +154,21 @@ def _canonical(settings: Mapping[str, Any]) -> dict:
     return json.loads(json.dumps(jsonable(dict(settings)), sort_keys=True))
 
 
-def stage_key(kind: str, settings: Mapping[str, Any], fingerprint: str) -> str:
-    """12 hex digits naming (kind, settings, set): equal inputs, equal key (key order and tuples do not matter)."""
-    blob = json.dumps({"kind": kind, "settings": _canonical(settings), "set": fingerprint}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+def stage_key(
+    kind: str, settings: Mapping[str, Any], fingerprint: str, resolved: Mapping[str, Any] | None = None
+) -> str:
+    """12 hex digits naming (kind, settings, set, and what the settings resolve to where given): equal inputs,
+    equal key (key order and tuples do not matter)."""
+    head = {"kind": kind, "settings": _canonical(settings), "set": fingerprint}
+    if resolved is not None:
+        head["resolved"] = _canonical(resolved)
+    return hashlib.sha256(json.dumps(head, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def stage_dir(root: str | os.PathLike[str], kind: str, settings: Mapping[str, Any], fingerprint: str) -> Path:
-    """Where the stage lives: ROOT/KIND-KEY."""
-    return Path(root) / f"{kind}-{stage_key(kind, settings, fingerprint)}"
+    """Where the stage lives: ROOT/KIND-KEY (the key covers the settings' resolved configs for the known kinds)."""
+    resolved = _resolved(kind, settings) if kind in _RESOLVED and "preset" in settings else None
+    return Path(root) / f"{kind}-{stage_key(kind, settings, fingerprint, resolved)}"
 
 
 def _device() -> str:
