@@ -156,10 +156,26 @@ def split_trajectories(n: int, val_fraction: float, seed: int) -> tuple[np.ndarr
     return np.sort(order[n_val:]), np.sort(order[:n_val])
 
 
+def stacked_obs(obs: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+    """The frame stacks a policy with `frame_stack` k sees at the rows `rows` (one trajectory's, in order) of `obs`:
+    the last k observations on the last axis, newest last, the trajectory's first repeated where t < k (as
+    `envs_mjx.wrappers.FrameStackWrapper` fills the stack at a reset)."""
+    t = np.arange(len(rows))
+    return np.concatenate([obs[rows[np.maximum(t - (k - 1 - j), 0)]] for j in range(k)], axis=-1)
+
+
 def prepare(
-    tset: data.TrajectorySet, *, discrete: bool, squash: str, discount: float, cfg: BCConfig, seed: int
+    tset: data.TrajectorySet,
+    *,
+    discrete: bool,
+    squash: str,
+    discount: float,
+    cfg: BCConfig,
+    seed: int,
+    frame_stack: int = 1,
 ) -> tuple[BCData, BCData, dict[str, Any]]:
-    """The training and held-out splits of `tset`, and what was done (counts, clip share, split) as JSON values."""
+    """The training and held-out splits of `tset` (observations as stacks of `frame_stack` frames), and what was
+    done (counts, clip share, split) as JSON values."""
     if "action" not in tset.fields:
         raise ValueError("behaviour cloning needs actions: the trajectory set has no 'action' field")
     rows, _ = _rows_per_trajectory(tset)
@@ -169,8 +185,11 @@ def prepare(
 
     def split(indices: np.ndarray) -> BCData:
         picked = np.concatenate([rows[i] for i in indices])
+        obs = tset.fields["obs"]
+        if frame_stack > 1:
+            stacks = np.concatenate([stacked_obs(obs, rows[i], frame_stack) for i in indices])
         return BCData(
-            obs=jnp.asarray(tset.fields["obs"][picked]),
+            obs=jnp.asarray(stacks if frame_stack > 1 else obs[picked]),
             raw_action=jnp.asarray(raw[picked]),
             value_target=jnp.asarray(np.concatenate([targets[i] for i in indices])),
         )

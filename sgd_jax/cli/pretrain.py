@@ -35,6 +35,9 @@ def build_parser(task: str | None) -> ArgumentParser:
     parser.add_argument("--preset", default="default", choices=PRESETS, help="sizes of the network and of BC")
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (initialisation, held-out split, batches)")
     parser.add_argument("--eval-episodes", type=int, default=64, help="episodes of the cloned policy's evaluation")
+    parser.add_argument(
+        "--frame-stack", type=int, default=1, help="frames the policy sees (newest last), as train's --frame-stack"
+    )
     parser.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_dataclass_args(parser, BCConfig, "bc.", title="behaviour cloning (BCConfig; the preset's by default)")
@@ -66,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         a2c=given_fields(args, A2CConfig, "a2c."),
         network=given_fields(args, NetworkConfig, "network."),
         env=env,
+        train={"frame_stack": args.frame_stack},
     )
     evaluation = summary["eval"]
     print(

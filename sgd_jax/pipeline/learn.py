@@ -105,15 +105,15 @@ def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
 
 def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
     """The set against the task, its env options and every method (BC's own check), before anything is written."""
+    from envs_mjx.spec import obs_spec
     from sgd_jax import train
-    from sgd_jax.train.network import policy_network
     from sgd_jax.train.pretrain import check_set
 
     for method in cfg.methods:
         run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env))  # a bad field: ValueError
     env = train.make_env(cfg.task, run_cfg.env)
     try:
-        check_set(tset, run_cfg, env, policy_network(run_cfg, env)[1])
+        check_set(tset, run_cfg, env, obs_spec(env))
     except ValueError as e:
         raise InputError(f"{cfg.trajectories}: {e}") from None
 

@@ -67,6 +67,11 @@ class TrainConfig:
     env count per seed and must divide by it; parameters are replicated and the compiler averages the gradients."""
     fast_compile: bool = False
     """Compile with XLA's backend optimisations off: about half the compile time, slower steps (tests, tiny runs)."""
+    frame_stack: int = 1
+    """The policy sees the last k env observations, newest last on the channel (last) axis
+    (`envs_mjx.wrappers.FrameStackWrapper`; restarted with the first frame at every reset), so a single pixel frame's
+    missing velocity and tilt can be inferred. The methods' rewards (the sub-goal classifier, u_psi, V_hat) read the
+    newest frame only. 1: no stack."""
     init_policy: str = ""
     """Start every seed from a saved policy's parameters and observation statistics: an exported policy
     (`.msgpack`), a directory holding `policy.msgpack` (a `python -m sgd_jax.pretrain` run) or a committed expert's
@@ -101,6 +106,7 @@ class TrainConfig:
             "eval_episodes",
             "pool_size",
             "pool_refresh",
+            "frame_stack",
         ):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")

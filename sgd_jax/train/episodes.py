@@ -11,6 +11,7 @@ from brax.envs.base import State
 from brax.envs.wrappers.training import VmapWrapper
 from flax import struct
 
+from envs_mjx.wrappers import push_frame, stack_frames
 from sgd_jax.agents import a2c
 from sgd_jax.train.state import EvalResult
 from sgd_jax.train.steps import Static
@@ -27,6 +28,8 @@ class _EvalCarry:
     final: dict
     discounted_return: jax.Array
     discount: jax.Array
+    frames: jax.Array
+    """What the policy sees: the last `frame_stack` observations (`state.obs` itself without a stack)."""
 
 
 def _eval_step(
@@ -34,7 +37,7 @@ def _eval_step(
 ):
     """One step of every evaluation env; finished envs keep stepping but count no more."""
     state = carry.state
-    output = a2c.forward(static.network, params, obs_stats, state.obs, static.cfg.a2c)
+    output = a2c.forward(static.network, params, obs_stats, carry.frames, static.cfg.a2c)
     action = output.dist.mode() if deterministic else output.dist.sample(key)[0]
     nxt = task.step(state, action)
     alive = carry.alive
@@ -50,6 +53,7 @@ def _eval_step(
         final=jax.tree.map(lambda n, o: jnp.where(alive, n, o), dict(nxt.metrics), carry.final),
         discounted_return=carry.discounted_return + live * carry.discount * nxt.reward,
         discount=carry.discount * static.cfg.a2c.discount,
+        frames=push_frame(carry.frames, nxt.obs) if static.cfg.frame_stack > 1 else nxt.obs,
     )
     if not record:
         return new, None
@@ -79,6 +83,7 @@ def policy_rollout(
         final=dict(state.metrics),
         discounted_return=zeros,
         discount=jnp.ones((num_episodes,), jnp.float32),
+        frames=stack_frames(state.obs, static.cfg.frame_stack),
     )
     body = functools.partial(
         _eval_step,

@@ -14,8 +14,8 @@ from sgd_jax.train.config import TrainConfig
 
 
 def policy_network(cfg: TrainConfig, env: Any) -> tuple[ActorCritic, jax.ShapeDtypeStruct]:
-    """The run's `ActorCritic` for the unbatched task `env`, and one observation's shape and dtype."""
-    obs = obs_spec(env)
+    """The run's `ActorCritic` for the unbatched task `env`, and one (frame-stacked) observation's shape and dtype."""
+    obs = stacked_spec(obs_spec(env), cfg.frame_stack)
     network = make_network(
         cfg.network,
         obs_shape=tuple(obs.shape),
@@ -23,6 +23,11 @@ def policy_network(cfg: TrainConfig, env: Any) -> tuple[ActorCritic, jax.ShapeDt
         num_actions=getattr(env, "num_actions", None),
     )
     return network, obs
+
+
+def stacked_spec(obs: jax.ShapeDtypeStruct, k: int) -> jax.ShapeDtypeStruct:
+    """One observation of `obs`'s spec after a stack of `k` frames on its last axis."""
+    return jax.ShapeDtypeStruct((*obs.shape[:-1], obs.shape[-1] * k), obs.dtype)
 
 
 def empty_stats(obs: jax.ShapeDtypeStruct) -> a2c.RunningStats:

@@ -132,6 +132,11 @@ def check_compatible(policy: Policy, cfg: TrainConfig, env: Any, source: str) ->
             f"{where}: the policy takes observations {tuple(theirs.shape)} {theirs.dtype}, this run's task gives "
             f"{tuple(ours.shape)} {ours.dtype}"
         )
+    if policy.cfg.frame_stack != cfg.frame_stack:
+        raise ValueError(
+            f"{where}: the policy sees a stack of {policy.cfg.frame_stack} frames, this run has frame_stack "
+            f"{cfg.frame_stack}"
+        )
     fields = _differences(policy.cfg.network, cfg.network)
     if fields:
         pairs = ", ".join(f"{n}={getattr(policy.cfg.network, n)!r} vs {getattr(cfg.network, n)!r}" for n in fields)

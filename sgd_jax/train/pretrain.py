@@ -26,6 +26,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from envs_mjx.spec import obs_spec
 from sgd_jax import data, loop
 from sgd_jax.agents import bc
 from sgd_jax.core.atomic import atomic_write_text
@@ -104,10 +105,16 @@ def pretrain(
     train_section = {**sections.pop("train", {}), "eval_episodes": eval_episodes, "seed": seed}
     cfg = make_config(task, "sparse", preset, train=train_section, **sections)
     env = make_env(cfg.task, cfg.env)
-    network, obs = policy_network(cfg, env)
-    discrete = check_set(tset, cfg, env, obs)
+    network, _ = policy_network(cfg, env)
+    discrete = check_set(tset, cfg, env, obs_spec(env))  # the set holds single frames; BC stacks them
     train_split, val_split, info = bc.prepare(
-        tset, discrete=discrete, squash=cfg.network.squash, discount=cfg.a2c.discount, cfg=bc_cfg, seed=seed
+        tset,
+        discrete=discrete,
+        squash=cfg.network.squash,
+        discount=cfg.a2c.discount,
+        cfg=bc_cfg,
+        seed=seed,
+        frame_stack=cfg.frame_stack,
     )
     learner = bc.make_learner(train_split, val_split, network=network, a2c_cfg=cfg.a2c, cfg=bc_cfg)
     source = {"path": str(Path(trajectories).absolute()), "fingerprint": data.fingerprint(tset)}

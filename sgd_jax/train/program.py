@@ -35,7 +35,13 @@ from sgd_jax.train.tasks import make_env
 
 def wrap_env(cfg: TrainConfig, env: Any) -> Any:
     """The training stack of `env`: vmap over envs, episode limit, real resets (`wrap_for_training`)."""
-    return wrap_for_training(env, reset_mode=cfg.reset_mode, pool_size=cfg.pool_size, pool_refresh=cfg.pool_refresh)
+    return wrap_for_training(
+        env,
+        reset_mode=cfg.reset_mode,
+        pool_size=cfg.pool_size,
+        pool_refresh=cfg.pool_refresh,
+        frame_stack=cfg.frame_stack,
+    )
 
 
 @dataclasses.dataclass(frozen=True)

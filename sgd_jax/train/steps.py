@@ -151,6 +151,15 @@ def rollout(state: TrainState, key: jax.Array, *, static: Static) -> tuple[Train
     return state.replace(env_state=carry.env_state, episode=carry.episode), transitions, ends
 
 
+def newest_frames(tr: Transition, k: int) -> Transition:
+    """`tr` with `obs` and `next_obs` cut to their newest frame (the last 1/k of the last axis) when frames are
+    stacked (`TrainConfig.frame_stack` = k > 1): what the methods' rewards read; `tr` itself for k = 1."""
+    if k == 1:
+        return tr
+    frame = tr.obs.shape[-1] // k
+    return dataclasses.replace(tr, obs=tr.obs[..., -frame:], next_obs=tr.next_obs[..., -frame:])
+
+
 def _episode_metrics(tr: Transition, ends: EpisodeEnds) -> dict[str, jax.Array]:
     """Sums over the finished episodes of an unroll `[T, B]` ("episodes", "sum/...") and per-step means ("step/...")."""
     done = tr.done.astype(jnp.float32)
@@ -173,14 +182,15 @@ def update(state: TrainState, reward_params: Any, *, static: Static) -> tuple[Tr
     whole unroll, the gradient step."""
     key, rollout_key, loss_key = jax.random.split(state.key, 3)
     state, tr, ends = rollout(state, rollout_key, static=static)
+    policy_tr, tr = tr, newest_frames(tr, static.cfg.frame_stack)  # the methods' rewards see the newest frame
     reward = static.reward_fn(reward_params, tr).astype(jnp.float32)
     if reward.shape != tr.reward.shape:
         raise ValueError(f"reward_fn must return one reward per step {tr.reward.shape}, got {reward.shape}")
     done = tr.done.astype(jnp.float32)
     progress, shaping = _reward_diagnostics(static.reward_fn, reward_params, tr, state.progress)
     batch = a2c.Batch(
-        obs=tr.obs,
-        next_obs=tr.next_obs,
+        obs=policy_tr.obs,
+        next_obs=policy_tr.next_obs,
         raw_action=tr.raw_action,
         reward=reward,
         termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
