@@ -27,6 +27,7 @@ def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
     for entry in out["methods"].values():
         assert entry["ran"] and entry["units"] == 800 and len(entry["eval"]["per_seed"]) == 2
         assert 0.0 <= entry["eval"]["success_rate"] <= 1.0
+        assert len(entry["eval"]["sampled"]["per_seed"]) == 2  # the sampled policy's evaluation beside the mode's
     model = json.loads((Path(out["stages"]["subgoals"]["path"]) / "model.json").read_text())
     assert model.get("delta") is not None  # subgoal_svdd's stage fits u_psi
     assert json.loads((run / "summary.json").read_text())["methods"].keys() == out["methods"].keys()

@@ -50,8 +50,10 @@ def _line(method: str, entry: dict) -> str:
     ev = entry.get("eval")
     if ev is None:
         return f"{method}: stopped at {entry['units']} env steps (rerun with --resume to continue)"
-    return (f"{method}: success rate {ev['success_rate']:.2f}, episode length {ev['episode_length']:.0f}, "
-            f"discounted return {ev['discounted_return']:.4f}")  # fmt: skip
+    sampled = ev["sampled"]
+    return (f"{method}: success rate {ev['success_rate']:.2f} (sampled actions {sampled['success_rate']:.2f}), "
+            f"episode length {ev['episode_length']:.0f} ({sampled['episode_length']:.0f}), discounted return "
+            f"{ev['discounted_return']:.4f} ({sampled['discounted_return']:.4f})")  # fmt: skip
 
 
 @run_command

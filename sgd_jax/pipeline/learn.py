@@ -142,12 +142,18 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
 
 
 def _final_eval(run: Path, episodes: int) -> dict:
+    """The run's last policy over `episodes` fresh episodes a seed: its mode (deterministic) and, under
+    "sampled", its sampled actions (as A3C acts and as it trained; on ball_maze the two differ widely)."""
     from sgd_jax.train.evaluate import evaluate_state, load_run
 
     _, fns, state, step = load_run(run, user="learn")
-    res = evaluate_state(fns, state, episodes)
     keys = ("success_rate", "episode_length", "discounted_return")
-    return {**{k: res[k] for k in keys}, "per_seed": [{k: s[k] for k in keys} for s in res["per_seed"]], "step": step}
+    out: dict[str, Any] = {"step": step}
+    for deterministic in (True, False):
+        res = evaluate_state(fns, state, episodes, deterministic=deterministic)
+        part = {**{k: res[k] for k in keys}, "per_seed": [{k: s[k] for k in keys} for s in res["per_seed"]]}
+        out.update(part if deterministic else {"sampled": part})
+    return out
 
 
 def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = False, progress: bool = True) -> dict:
