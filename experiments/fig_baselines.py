@@ -206,9 +206,15 @@ def plot(result: dict, path: Path) -> None:
                 hi = [m + s for m, s in zip(mean, std, strict=True)]
                 (line,) = ax.plot(x, mean, label=f"{LABELS[method]} ({entry['status']})")
                 ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
+                if key == "success_rate":  # the sampled policy as it trains (recent episodes, seeds pooled)
+                    train_sr = [float("nan") if v is None else v for v in curve["train_success_rate"]]
+                    ax.plot(curve["env_steps"], train_sr, ls=":", color=line.get_color())
             ax.axhline(res["expert"][key], color="k", ls="--", lw=1, label="expert (the set's sampled policy)")
             obs = res["env"].get("obs_type", "")
-            ax.set_title(f"{task}{' (' + obs + ')' if obs else ''}: {key.replace('_', ' ')}")
+            what = key.replace("_", " ") + (
+                " (solid: mode, 64 episodes a seed; dotted: sampled, training)" if col == 0 else " (mode)"
+            )
+            ax.set_title(f"{task}{' (' + obs + ')' if obs else ''}: {what}", fontsize=9)
             ax.set_xlabel("env steps per seed")
             ax.grid(alpha=0.3)
             if col == 0:
