@@ -15,8 +15,9 @@ finished ones. At the end (or with `--plot-only`) it writes OUT/fig_baselines.js
 seeds and per seed, final values, env steps and wall time to first reach 50% success, the expert's line, the
 budget, the card) and OUT/fig_baselines.png (a row per task: success rate and discounted return against env steps).
 
-`--only ball_maze/subgoal ...` trains those curves alone (several processes may then share one GPU, each its own
-curves, once the stages exist: run `--stages-only` first). `--budget` is per seed; a small one (`--budget
+`--only ball_maze/subgoal ...` trains those curves alone and writes no figure (several processes may then share one
+GPU, each its own curves, once the stages exist: run `--stages-only` first, and `--plot-only` at the end;
+`experiments/fig_baselines_gpu.sh` does all of it in one job). `--budget` is per seed; a small one (`--budget
 ball_maze=2000 --preset tiny`) makes a CPU smoke test.
 """
 
@@ -211,9 +212,7 @@ def plot(result: dict, path: Path) -> None:
                     ax.plot(curve["env_steps"], train_sr, ls=":", color=line.get_color())
             ax.axhline(res["expert"][key], color="k", ls="--", lw=1, label="expert (the set's sampled policy)")
             obs = res["env"].get("obs_type", "")
-            what = key.replace("_", " ") + (
-                " (solid: mode, 64 episodes a seed; dotted: sampled, training)" if col == 0 else " (mode)"
-            )
+            what = key.replace("_", " ") + (" (solid: mode; dotted: sampled, in training)" if col == 0 else " (mode)")
             ax.set_title(f"{task}{' (' + obs + ')' if obs else ''}: {what}", fontsize=9)
             ax.set_xlabel("env steps per seed")
             ax.grid(alpha=0.3)
@@ -240,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.plot_only:
         for task in args.tasks:
             run_task(args, task, set_dirs[task], budget[task])
-    if args.stages_only:
+    if args.stages_only or args.only:  # with --only, other processes may still train: `--plot-only` writes the figure
         return 0
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "only", "plot_only", "stages_only")}
     result = {"figure": "fig:baselines", "device": jax.devices()[0].device_kind, "settings": settings, "tasks": {}}

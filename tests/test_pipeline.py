@@ -124,3 +124,10 @@ def test_a_preset_whose_values_change_makes_another_stage(monkeypatch):
     changed = dataclasses.replace(sg_config.PRESETS["tiny"], bias=not sg_config.PRESETS["tiny"].bias)
     monkeypatch.setitem(sg_config.PRESETS, "tiny", changed)
     assert stages.stage_dir("root", "subgoals", settings, "fp") != before
+
+
+def test_read_curve_before_any_evaluation(tmp_path):
+    (tmp_path / "metrics.jsonl").write_text(json.dumps({"units": 600, "wall_time": 1.0}) + "\n")
+    curve = curves.read_curve(tmp_path, seeds=3)
+    assert curve["env_steps"] == [] and curve["success_rate"] == {"mean": [], "std": [], "per_seed": []}
+    assert curves.first_reaching(curve) is None

@@ -56,6 +56,8 @@ def run_curve(run_dir: str | os.PathLike[str], cfg: Any, *, progress: bool = Tru
 
 
 def _stats(values: list[list[float]]) -> dict:
+    if not values:  # no evaluation yet
+        return {"mean": [], "std": [], "per_seed": []}
     arr = np.asarray(values, dtype=np.float64)  # [points, seeds]
     return {"mean": arr.mean(axis=1).tolist(), "std": arr.std(axis=1).tolist(), "per_seed": arr.tolist()}
 
