@@ -3,8 +3,8 @@ sub-goal preset; the figure's JSON carries the stage's own scores, and a rerun r
 
 from __future__ import annotations
 
-import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,19 +13,13 @@ from sgd_jax import data
 from sgd_jax.data import synthetic
 from sgd_jax.pipeline import stages
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _module():
-    spec = importlib.util.spec_from_file_location("fig_visualization", ROOT / "experiments" / "fig_visualization.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(Path(__file__).parent))
+from experiment_scripts import load_experiment  # noqa: E402
 
 
 @pytest.mark.jit
 def test_fig_visualization_scores_the_stage_and_reuses_it(tmp_path, capsys):
-    fig = _module()
+    fig = load_experiment("fig_visualization")
     set_dir = tmp_path / "paths"
     tset = synthetic.paths(synthetic.PathConfig(n_trajectories=12, n_regions=4, mean_length=60, height=1.0), seed=0)
     data.save(tset, set_dir)

@@ -1,6 +1,5 @@
 """The pipeline: stages (computed once per set and settings, resumed, reused), curves, fig_baselines end to end."""
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -11,8 +10,8 @@ import pytest
 from sgd_jax import data
 from sgd_jax.pipeline import curves, stages
 
-ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
+from experiment_scripts import load_experiment  # noqa: E402
 from test_bc import scripted_set  # noqa: E402
 
 
@@ -85,17 +84,10 @@ def test_expert_line_by_hand(tmp_path):
     assert np.isclose(line["discounted_return"], np.mean(0.9 ** (steps - 1.0)))
 
 
-def _fig_baselines():
-    spec = importlib.util.spec_from_file_location("fig_baselines", ROOT / "experiments" / "fig_baselines.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.jit
 def test_fig_baselines_tiny_point_mass_then_resumes_nothing(tmp_path, capsys):
     set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
-    fig = _fig_baselines()
+    fig = load_experiment("fig_baselines")
     argv = ["--out", str(tmp_path / "out"), "--tasks", "point_mass", "--set", f"point_mass={set_dir}", "--preset",
             "tiny", "--subgoal-preset", "tiny", "--budget", "point_mass=800", "--seeds", "2", "--eval-every", "1",
             "--eval-episodes", "2"]  # fmt: skip
