@@ -41,8 +41,8 @@ TASKS = {
     "ant_maze": {"set": "ant_maze_suboptimal", "env": {}, "n_goals": 15, "budget": 50_000_000},
     "point_mass": {"set": "point_mass", "env": {}, "n_goals": 3, "budget": 20_000},
 }
-#: method -> the stage whose directory its reward reads (None: the sparse reward alone)
-METHODS = {"subgoal": "subgoals", "value_reward": "value", "aggrevated": "value", "a2c": None}
+#: the methods of the figure (each reads the stage `stages.METHOD_STAGE` names for it; a2c: the sparse reward alone)
+METHODS = ("subgoal", "value_reward", "aggrevated", "a2c")
 LABELS = {"subgoal": "ours (no u_psi)", "value_reward": "ValueReward", "aggrevated": "AggreVaTeD", "a2c": "A2C (BC)"}
 
 
@@ -102,7 +102,7 @@ def stage_settings(args: argparse.Namespace, task: str) -> dict[str, dict]:
 def task_stages(args: argparse.Namespace, task: str, set_dir: Path) -> dict[str, stages.StageResult]:
     tset = data.load(set_dir)
     root = Path(args.out) / "stages"
-    kinds = set(args.kinds) if args.kinds else {"bc"} | {METHODS[m] for m in args.methods if METHODS[m]}
+    kinds = set(args.kinds) if args.kinds else stages.needed_kinds(args.methods)
     out = {}
     for kind, settings in stage_settings(args, task).items():
         if kind in kinds:
@@ -114,7 +114,8 @@ def task_stages(args: argparse.Namespace, task: str, set_dir: Path) -> dict[str,
 
 
 def curve_config(args: argparse.Namespace, task: str, method: str, budget: int, st: dict) -> train.TrainConfig:
-    reward = {"model_dir": str(st[METHODS[method]].path)} if METHODS[method] else {}
+    kind = stages.METHOD_STAGE.get(method)
+    reward = {"model_dir": str(st[kind].path)} if kind else {}
     section = {
         "init_policy": str(st["bc"].path),
         "seeds": args.seeds,

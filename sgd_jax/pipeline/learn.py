@@ -29,9 +29,6 @@ from sgd_jax.pipeline import curves, stages
 __all__ = ["CONFIG_FILE", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
-#: methods whose reward reads the sub-goal model, and those whose reward reads V_hat
-SUBGOAL_METHODS = ("subgoal", "subgoal_svdd")
-VALUE_METHODS = ("value_reward", "aggrevated")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,8 +78,7 @@ class LearnConfig:
         svdd: Any = {} if "subgoal_svdd" in self.methods else False
         sub = {"preset": self.subgoal_preset or self.preset, "n_goals": self.n_goals, "svdd": svdd, "seed": 0}
         out = {"subgoals": sub, "bc": {**common, "eval_episodes": self.eval_episodes}, "value": common}
-        needed = {"bc"} | ({"subgoals"} if set(self.methods) & set(SUBGOAL_METHODS) else set())
-        needed |= {"value"} if set(self.methods) & set(VALUE_METHODS) else set()
+        needed = stages.needed_kinds(self.methods)
         return {kind: s for kind, s in out.items() if kind in needed}
 
 
@@ -126,11 +122,8 @@ def _say(msg: str, progress: bool) -> None:
 def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult]) -> Any:
     from sgd_jax import train
 
-    reward = {}
-    if method in SUBGOAL_METHODS:
-        reward = {"model_dir": str(st["subgoals"].path)}
-    elif method in VALUE_METHODS:
-        reward = {"model_dir": str(st["value"].path)}
+    kind = stages.METHOD_STAGE.get(method)
+    reward = {"model_dir": str(st[kind].path)} if kind else {}
     section: dict[str, Any] = {"init_policy": str(st["bc"].path), "seeds": cfg.seeds, "time_limit": cfg.time_limit}
     section["eval_episodes"] = cfg.eval_episodes
     if cfg.budget is not None:

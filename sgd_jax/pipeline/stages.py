@@ -35,7 +35,7 @@ from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
 
-__all__ = ["KINDS", "STAGE_FILE", "StageResult", "ensure", "stage_dir", "stage_key"]
+__all__ = ["KINDS", "METHOD_STAGE", "STAGE_FILE", "StageResult", "ensure", "needed_kinds", "stage_dir", "stage_key"]
 
 STAGE_FILE = "stage.json"
 
@@ -134,6 +134,21 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
 #: value (ValueConfig overrides), discount, seed; subgoals: preset, n_goals, subgoals (SubgoalConfig overrides),
 #: svdd (SVDDConfig overrides, or false: no u_psi), seed.
 KINDS: dict[str, Callable[..., dict]] = {"bc": _bc, "value": _value, "subgoals": _subgoals}
+#: RL method -> the stage whose directory its reward reads (its ``reward.model_dir``); a method not named here
+#: (``a2c``, ``sparse``, ``dense``) reads none. Every method also starts from the ``bc`` stage's policy.
+METHOD_STAGE: dict[str, str] = {
+    "subgoal": "subgoals",
+    "subgoal_svdd": "subgoals",
+    "value_reward": "value",
+    "aggrevated": "value",
+}
+
+
+def needed_kinds(methods) -> set[str]:
+    """The stages training `methods` needs: BC's policy always, and each method's reward model."""
+    return {"bc"} | {METHOD_STAGE[m] for m in methods if m in METHOD_STAGE}
+
+
 _RESOLVED = ("bc", "value", "subgoals")
 
 
