@@ -71,3 +71,65 @@ def device_tag() -> str:
 
 def default_out(name: str) -> Path:
     return Path(__file__).parent / "results" / f"{name}_{device_tag()}.json"
+
+
+# -- compile counting -----------------------------------------------------------------------------------------------
+
+#: jax's monitoring events of one compilation (named in `jax._src.dispatch`): tracing to a jaxpr, lowering to MLIR,
+#: and XLA's backend compile. The last fires once per executable built (a persistent-cache hit included, briefly).
+TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"
+LOWER_EVENT = "/jax/core/compile/jaxpr_to_mlir_module_duration"
+BACKEND_COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+_COMPILE_EVENTS = {TRACE_EVENT: "traces", LOWER_EVENT: "lowerings", BACKEND_COMPILE_EVENT: "backend_compiles"}
+_ACTIVE_LOGS: list[CompileLog] = []
+_LISTENING = False
+
+
+def _on_duration(event: str, duration: float, **kwargs: Any) -> None:
+    kind = _COMPILE_EVENTS.get(event)
+    if kind is None:
+        return
+    for log in _ACTIVE_LOGS:
+        log.add(kind, duration, str(kwargs.get("fun_name", "?")))
+
+
+class CompileLog:
+    """Counts jax's compile events (`TRACE_EVENT`, `LOWER_EVENT`, `BACKEND_COMPILE_EVENT`) inside `with`, in spans.
+
+    `cut()` closes the span since the previous cut (or since `with`) and returns its counts:
+    `{"backend_compiles": n, "traces": n, "lowerings": n, "compile_s": s, "compiled": {fun name: n}}`, `compile_s`
+    the seconds of the three kinds summed; `total` holds the same since `with`. A timed span with
+    `backend_compiles == 0` built no executable: it ran programs compiled before it. One listener is registered per
+    process (`jax.monitoring`), on first use; logs may nest.
+    """
+
+    def __init__(self) -> None:
+        self._span = self._fresh()
+        self.total = self._fresh()
+
+    @staticmethod
+    def _fresh() -> dict[str, Any]:
+        return {"backend_compiles": 0, "traces": 0, "lowerings": 0, "compile_s": 0.0, "compiled": {}}
+
+    def add(self, kind: str, duration: float, name: str) -> None:
+        """Counts one event of `kind` ("traces", "lowerings", "backend_compiles") in the open span and the total."""
+        for span in (self._span, self.total):
+            span[kind] += 1
+            span["compile_s"] += float(duration)
+            if kind == "backend_compiles":
+                span["compiled"][name] = span["compiled"].get(name, 0) + 1
+
+    def __enter__(self) -> CompileLog:
+        global _LISTENING
+        if not _LISTENING:
+            jax.monitoring.register_event_duration_secs_listener(_on_duration)
+            _LISTENING = True
+        _ACTIVE_LOGS.append(self)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        _ACTIVE_LOGS.remove(self)
+
+    def cut(self) -> dict[str, Any]:
+        span, self._span = self._span, self._fresh()
+        return span

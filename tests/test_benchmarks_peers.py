@@ -1,0 +1,89 @@
+"""The benchmarks' peer helpers: the compile counter that proves a timed span did not compile, the dense-reward
+wrapper that hands brax PPO our dense reward, the shared evaluator of `time_to_return.py`, and the work statement."""
+
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import _brax_compat  # noqa: E402
+import time_to_return  # noqa: E402
+import train_throughput  # noqa: E402
+from _common import CompileLog  # noqa: E402
+
+from sgd_jax import train  # noqa: E402
+
+
+@pytest.mark.jit
+def test_compile_log_counts_a_compile_and_none_for_a_cached_call():
+    fn = jax.jit(lambda x: jnp.sin(x) * 3.0 + 1.0)
+    x, y = jnp.ones((3,)), jnp.ones((5,))
+    with CompileLog() as outer:
+        with CompileLog() as log:
+            jax.block_until_ready(fn(x))
+            first = log.cut()
+            jax.block_until_ready(fn(x))
+            cached = log.cut()
+            jax.block_until_ready(fn(y))  # a new shape compiles again
+            new_shape = log.cut()
+    assert first["backend_compiles"] == 1 and first["traces"] >= 1 and first["compile_s"] > 0
+    assert "jit(<lambda>)" in first["compiled"]
+    assert cached == {"backend_compiles": 0, "traces": 0, "lowerings": 0, "compile_s": 0.0, "compiled": {}}
+    assert new_shape["backend_compiles"] == 1
+    assert log.total["backend_compiles"] == 2 and outer.total["backend_compiles"] == 2  # nested logs both count
+    with CompileLog() as after:  # a closed log no longer counts
+        jax.block_until_ready(jax.jit(lambda v: v - 2.0)(x))
+    assert log.total["backend_compiles"] == 2 and after.total["backend_compiles"] == 1
+
+
+def test_dense_reward_wrapper_hands_the_dense_reward():
+    task = train.make_env("point_mass", {})
+    env = _brax_compat.DenseReward(task)
+    state = env.reset(jax.random.PRNGKey(0))
+    assert float(state.reward) == float(state.metrics["dense_reward"]) == 0.0
+    action = -state.obs[:2] / jnp.linalg.norm(state.obs[:2])  # straight toward the goal: progress > 0
+    raw = task.step(task.reset(jax.random.PRNGKey(0)), action)
+    state = env.step(state, action)
+    assert float(raw.reward) == 0.0 and float(raw.metrics["dense_reward"]) > 0  # sparse 0, dense positive
+    np.testing.assert_array_equal(state.reward, raw.metrics["dense_reward"])
+    np.testing.assert_array_equal(state.obs, raw.obs)
+    assert float(state.done) == float(raw.done) and env.config.episode_length == task.config.episode_length
+
+
+@pytest.mark.jit
+def test_shared_evaluator_sums_the_dense_reward_of_each_episode():
+    task = train.make_env("point_mass", {"episode_length": 12})
+    evaluator = time_to_return.Evaluator(task, episodes=3, seed=4)
+
+    def act(params, obs):
+        return params * jnp.ones((obs.shape[0], task.action_size))
+
+    returns = evaluator(act, jnp.float32(-0.5))
+    assert returns.shape == (3,)
+    np.testing.assert_array_equal(returns, evaluator(act, jnp.float32(-0.5)))  # same starts every evaluation
+    keys = jax.random.split(jax.random.PRNGKey(4), 3)
+    for i, expected in enumerate(returns):
+        state, total, alive = task.reset(keys[i]), 0.0, True
+        for _ in range(12):
+            state = task.step(state, jnp.full((task.action_size,), -0.5))
+            total += float(state.metrics["dense_reward"]) if alive else 0.0
+            alive = alive and float(state.done) == 0.0
+        assert expected == pytest.approx(total, rel=1e-5, abs=1e-6)
+
+
+def test_work_per_env_step_follows_the_settings():
+    cfg = train_throughput.a2c_config("ant_target", 4096, 5, 20, "pool")
+    work = train_throughput.work_per_env_step(cfg, _brax_compat.PPOSettings(num_envs=4096, unroll_length=5))
+    assert work["env_steps"] == 2048 * 5 * 32 == 327_680
+    assert work["brax_ppo"]["gradient_steps"] == 32 * 4 == 128
+    assert work["brax_ppo"]["transitions_per_gradient_step"] == 10_240
+    assert work["a2c"]["gradient_steps"] == 16 and work["a2c"]["transitions_per_gradient_step"] == 20_480
+    small = train_throughput.work_per_env_step(
+        train_throughput.a2c_config("ant_target", 64, 10, 20, "pool"), _brax_compat.PPOSettings(64, 10)
+    )
+    assert small["env_steps"] == 32 * 10 * 32 and small["a2c"]["gradient_steps"] == 16
