@@ -16,6 +16,28 @@ Wall contacts are frictionless (condim 1, set through the walls' geom priority):
 instead of four, the largest single saving in MJX's solver. `AntMaze.contact_summary()` counts the pairs and
 contacts the walls add.
 
+Three more levers on the walls' cost are `AntMazeConfig` options, off by default (the default world is the one the
+committed ant_maze experts and sets were recorded in; `benchmarks/ant_maze_physics.py` measures each):
+
+  * `wall_collision="capsules"` (another world): each interior wall collides as two horizontal capsules
+    (`envs_mjx.maze.wall_capsules`), so the legs and the torso meet it through MJX's closed-form capsule-capsule and
+    sphere-capsule functions instead of the general convex capsule-box and sphere-box ones. The long faces move by
+    at most 3.2 cm, the wall's free end becomes a half-round (its corners cut by up to 0.41 m), the rails reach
+    1.75 m, and MJX gives one contact per capsule pair (two per capsule-box pair).
+  * `max_wall_pairs=K` (MJX's `max_geom_pairs`: the same world only while it keeps every touching pair): every
+    physics step MJX ranks each non-plane collision function's pairs by the gap between their bounding spheres and
+    evaluates only the K nearest; pairs with a plane (the border faces, the floor) are never culled. A per-env test
+    that skipped far pairs would save nothing in a batched program (both sides of a select are computed); only a
+    smaller static count of evaluated pairs does, which is what this cull is. Against the 4 m middle wall its
+    ranking (by the distance to the box's centre) often leaves a touching leg out: 12 ants pushed into the walls
+    for 60 steps (`benchmarks/ant_maze_physics.py --cull-check`) lost a contact in 79 of the 249 env-steps with
+    one at K=6 and in 34 at K=10: not a world-keeping lever here.
+  * `hip_wall_contacts=False` (nearly the same world): the four hip segments, capsules welded to the torso from
+    its centre to each hip joint, stop colliding with the walls. They lie inside the torso sphere and the thighs'
+    round ends but for a sliver at most 8.2 mm thick; against a plane their two contact points are the torso's
+    centre (always 0.17 m shallower than the torso's own contact) and the hip joint, where the thigh has the very
+    same contact (so it counted twice). 20 of the 65 wall pairs go.
+
 Observation (29 numbers, float32), the same for both tasks:
 
   | index | meaning                                                                   |
@@ -275,12 +297,28 @@ class AntMazeConfig(AntConfig):
     """Half-width (m) of a uniform perturbation of the start position around the S cell's centre (0: exact)."""
     wall_collision: str = "planes"
     """How walls collide: "planes" (the closed border ring through its 4 inner faces, interior walls as boxes;
-    exact inside the maze and cheaper in MJX) or "boxes" (every merged wall box collides)."""
+    exact inside the maze and cheaper in MJX), "boxes" (every merged wall box collides) or "capsules" (the ring as
+    with "planes", each interior wall as 2 horizontal capsules, `envs_mjx.maze.wall_capsules`: another world, whose
+    long faces are within 3.2 cm of the box's but whose free end is round; the committed ant_maze experts and sets
+    were recorded with "planes")."""
     max_wall_contacts: int = 16
     """MJX keeps only this many of the deepest ant-wall contacts per physics step (its `max_contact_points`, per
     condim group: the 4 foot-floor contacts form their own group and are never dropped); 0 keeps all of them."""
     wall_condim: int = 1
     """Contact dimensionality of ant-wall contacts: 1 = frictionless (1 solver row each), 3 = with friction (4)."""
+    max_wall_pairs: int = 0
+    """MJX evaluates only this many of the ant-wall pairs of each collision function with no plane (those of the
+    interior walls: 12 leg capsule-box pairs and 1 torso sphere-box pair by default), the nearest by the gap between
+    bounding spheres, ranked per env every physics step (its `max_geom_pairs`); pair groups with a plane (border
+    faces, floor) are never culled; 0 evaluates them all. The world is the same only as long as every pair in
+    contact is among the nearest; a touching pair left out loses its contact that step, which happens often here:
+    the pairs share one box, so they rank by the distance to its centre, not to its faces (see the module
+    docstring)."""
+    hip_wall_contacts: bool = True
+    """Whether the four hip segments (the capsules welded to the torso, `envs_mjx.ant_model.HIP_GEOMS`) collide
+    with the walls. False drops 20 of the 65 wall pairs: those segments lie inside the torso sphere and the thighs'
+    round ends but for a sliver at most 8.2 mm thick, and their contacts against the border planes repeat the
+    thighs' contact at each hip joint (counted twice with True) or lie 0.17 m above the torso's own."""
 
     def validate(self) -> None:
         super().validate()
@@ -288,10 +326,12 @@ class AntMazeConfig(AntConfig):
             raise ValueError("cell_size, wall_height and success_radius must be positive")
         if self.start_noise < 0 or self.start_noise >= self.cell_size / 2:
             raise ValueError(f"start_noise must be in [0, cell_size / 2), got {self.start_noise}")
-        if self.wall_collision not in ("planes", "boxes"):
-            raise ValueError(f"wall_collision must be 'planes' or 'boxes', got {self.wall_collision!r}")
+        if self.wall_collision not in ("planes", "boxes", "capsules"):
+            raise ValueError(f"wall_collision must be 'planes', 'boxes' or 'capsules', got {self.wall_collision!r}")
         if self.max_wall_contacts < 0:
             raise ValueError(f"max_wall_contacts must be >= 0, got {self.max_wall_contacts}")
+        if self.max_wall_pairs < 0:
+            raise ValueError(f"max_wall_pairs must be >= 0, got {self.max_wall_pairs}")
         if self.max_wall_contacts and self.wall_condim == 3:
             raise ValueError("max_wall_contacts needs wall_condim=1 (with 3, floor and wall contacts share one group)")
         if self.wall_condim not in (1, 3):
@@ -330,6 +370,8 @@ class AntMaze(_AntTask):
             camera=(s, s, 7.0 * s),
             wall_condim=config.wall_condim,
             max_contact_points=config.max_wall_contacts,
+            max_geom_pairs=config.max_wall_pairs,
+            hip_walls=config.hip_wall_contacts,
         )
         super().__init__(config, model)
         self.wall_boxes = [
@@ -342,6 +384,7 @@ class AntMaze(_AntTask):
             for r0, c0, r1, c1 in boxes
         ]
         self._success_radius = config.success_radius
+        self._floor_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._goal = jp.array([gx, gy], dtype=jp.float32)
         self._set_centre_line(np.array([centre(r, c) for r, c in maze_path(self.structure, start, goal)]))
 
@@ -357,8 +400,18 @@ class AntMaze(_AntTask):
         self._seg_cum = jp.asarray(np.concatenate([[0.0], np.cumsum(seg_len)[:-1]]), dtype=jp.float32)
 
     def contact_summary(self) -> dict[str, int]:
-        """Collision pairs and contact slots MJX evaluates every physics step, floor and walls apart."""
-        return {**collision_summary(self.mj_model), "wall_geoms": self.num_wall_geoms}
+        """Collision pairs and contact slots MJX evaluates every physics step, floor and walls apart;
+        `wall_pairs_evaluated`: the wall pairs left after the `max_wall_pairs` cull."""
+        from mujoco.mjx._src import collision_driver
+
+        cull = self.config.max_wall_pairs
+        evaluated = 0
+        for key, geoms in collision_driver._geom_groups(self.mj_model).items():
+            planes = mujoco.mjtGeom.mjGEOM_PLANE in (int(key.types[0]), int(key.types[1]))
+            wall = [g for g in geoms if self._floor_id not in g[:2]]
+            evaluated += len(wall) if planes or not cull else min(len(wall), cull)
+        summary = collision_summary(self.mj_model)
+        return {**summary, "wall_geoms": self.num_wall_geoms, "wall_pairs_evaluated": evaluated}
 
     @property
     def goal(self) -> jax.Array:

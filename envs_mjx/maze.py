@@ -104,11 +104,16 @@ class WallGeom:
     name: str
     cls: str
     """Its default class in `envs_mjx/assets/ant.xml`: "wall" (a colliding box), "wall_face" (a colliding plane,
-    not drawn) or "wall_visual" (a box that is drawn only)."""
+    not drawn), "wall_capsule" (a colliding capsule) or "wall_visual" (a box that is drawn only)."""
     pos: tuple[float, float, float]
     size: tuple[float, float, float]
     zaxis: tuple[float, float, float] | None = None
-    """A plane's normal (it faces +z of its frame); None keeps the geom's frame aligned with the world's."""
+    """A plane's normal (it faces +z of its frame) or a capsule's axis; None keeps the geom's frame aligned with the
+    world's."""
+
+
+#: Capsules per interior wall with `collision="capsules"` (`wall_capsules`).
+RAILS = 2
 
 
 def wall_box(
@@ -119,11 +124,54 @@ def wall_box(
     return WallGeom(name, cls, ((x0 + x1) / 2, (y0 + y1) / 2, h / 2), ((x1 - x0 + s) / 2, (y1 - y0 + s) / 2, h / 2))
 
 
+def wall_capsules(
+    name: str, structure: Any, centre: Any, cells: tuple[int, int, int, int], s: float, h: float
+) -> list[WallGeom]:
+    """`RAILS` horizontal capsules ("rails") standing in for the wall box over `cells` `(row0, col0, row1, col1)`.
+
+    The rails lie along the box's long side, on its centre line, with the radius R of half its thickness, at heights
+    h (2k + 1) / (2 RAILS): the box's two long faces are matched exactly at those heights and to within
+    R - sqrt(R^2 - (h / (2 RAILS))^2) between them and at the floor and the top (3.2 cm for the U-maze's 2 m thick,
+    1 m high wall), and the rails reach up to h (1 - 1 / (2 RAILS)) + R (1.75 m there). An end of the box that
+    meets another wall keeps the rails' straight part up to it (their round caps end inside that wall); a free end
+    becomes a half-round of radius R in plan at the rails' heights (rounder between and above them), which cuts the
+    box's two corners there by up to R (sqrt(2) - 1) (0.41 m for the U-maze).
+    """
+    r0, c0, r1, c1 = cells
+    (x0, y0), (x1, y1) = centre(r0, c0), centre(r1, c1)
+    x0, y0, x1, y1 = x0 - s / 2, y0 - s / 2, x1 + s / 2, y1 + s / 2
+    rows, cols = len(structure), len(structure[0])
+
+    def is_wall(r: int, c: int) -> bool:
+        return 0 <= r < rows and 0 <= c < cols and structure[r][c] == 1
+
+    along_x = x1 - x0 >= y1 - y0
+    if along_x:
+        lo, hi, mid, radius = x0, x1, (y0 + y1) / 2, (y1 - y0) / 2
+        closed_lo = all(is_wall(r, c0 - 1) for r in range(r0, r1 + 1))
+        closed_hi = all(is_wall(r, c1 + 1) for r in range(r0, r1 + 1))
+    else:  # rows grow along +y
+        lo, hi, mid, radius = y0, y1, (x0 + x1) / 2, (x1 - x0) / 2
+        closed_lo = all(is_wall(r0 - 1, c) for c in range(c0, c1 + 1))
+        closed_hi = all(is_wall(r1 + 1, c) for c in range(c0, c1 + 1))
+    lo, hi = lo + (0.0 if closed_lo else radius), hi - (0.0 if closed_hi else radius)
+    if hi - lo <= 1e-9:
+        raise ValueError(f"wall_collision='capsules' needs interior walls longer than thick, got cells {cells}")
+    axis = (1.0, 0.0, 0.0) if along_x else (0.0, 1.0, 0.0)
+    rails = []
+    for k in range(RAILS):
+        z = h * (2 * k + 1) / (2 * RAILS)
+        pos = ((lo + hi) / 2, mid, z) if along_x else (mid, (lo + hi) / 2, z)
+        rails.append(WallGeom(f"{name}_rail_{k}", "wall_capsule", pos, (radius, (hi - lo) / 2, 0.0), axis))
+    return rails
+
+
 def maze_wall_geoms(
     structure: Any, centre: Any, boxes: list, *, cell_size: float, wall_height: float, collision: str
 ) -> tuple[list[WallGeom], int]:
-    """The maze's wall geoms and how many of them collide: `collision` "boxes" (every merged box) or "planes"
-    (the border ring through its four inner faces, interior walls as boxes)."""
+    """The maze's wall geoms and how many of them collide: `collision` "boxes" (every merged box), "planes" (the
+    border ring through its four inner faces, interior walls as boxes) or "capsules" (the ring's faces as planes,
+    each interior wall as `RAILS` capsules: `wall_capsules`)."""
     s, h = cell_size, wall_height
     rows, cols = len(structure), len(structure[0])
 
@@ -136,7 +184,16 @@ def maze_wall_geoms(
     # anything inside the maze; interior walls (not on the ring) stay colliding boxes.
     if not all(structure[r][c] == 1 for r in range(rows) for c in range(cols)
                if r in (0, rows - 1) or c in (0, cols - 1)):  # fmt: skip
-        raise ValueError("wall_collision='planes' needs a maze whose border ring is all walls")
+        raise ValueError(f"wall_collision={collision!r} needs a maze whose border ring is all walls")
+    interior = [
+        tuple(1 if v == 1 and 0 < r < rows - 1 and 0 < c < cols - 1 else 0 for c, v in enumerate(row))
+        for r, row in enumerate(structure)
+    ]
+    inner = merge_wall_boxes(interior)
+    if collision == "capsules":  # the drawn boxes are the ring's alone: the rails are drawn as they collide
+        ring = [tuple(1 if v == 1 and not interior[r][c] else 0 for c, v in enumerate(row))
+                for r, row in enumerate(structure)]  # fmt: skip
+        boxes = merge_wall_boxes(ring)
     walls = [box(f"wall_visual_{i}", "wall_visual", *b) for i, b in enumerate(boxes)]
     (x_lo, y_lo), (x_hi, y_hi) = centre(0, 0), centre(rows - 1, cols - 1)
     x_lo, y_lo, x_hi, y_hi = x_lo + s / 2, y_lo + s / 2, x_hi - s / 2, y_hi - s / 2
@@ -145,10 +202,9 @@ def maze_wall_geoms(
         ("south", (0.0, y_lo), (0.0, 1.0, 0.0)), ("north", (0.0, y_hi), (0.0, -1.0, 0.0)),
     ):  # fmt: skip
         walls.append(WallGeom(f"border_{name}", "wall_face", (*pos, h / 2), (h / 2, h / 2, 0.1), axis))
-    interior = [
-        tuple(1 if v == 1 and 0 < r < rows - 1 and 0 < c < cols - 1 else 0 for c, v in enumerate(row))
-        for r, row in enumerate(structure)
-    ]
-    inner = merge_wall_boxes(interior)
+    if collision == "capsules":
+        for i, b in enumerate(inner):
+            walls += wall_capsules(f"wall_{i}", structure, centre, b, s, h)
+        return walls, 4 + RAILS * len(inner)
     walls += [box(f"wall_{i}", "wall", *b) for i, b in enumerate(inner)]
     return walls, 4 + len(inner)

@@ -28,6 +28,13 @@ THIRD_PARTY_PRIVATE = {
     ("envs_mjx/base.py", "collision_driver._geom_groups"): "the same: MJX has no public API for the pair groups",
     ("envs_mjx/base.py", "collision_driver._COLLISION_FUNC"): "the same: which collision function each group runs",
     ("envs_mjx/ball_maze.py", "brax_mjx_pipeline._reformat_contact"): "brax's own contact layout for brax State",
+    ("envs_mjx/ant.py", "mujoco.mjx._src"): "the contact summary counts the pairs MJX's `max_geom_pairs` cull keeps",
+    ("envs_mjx/ant.py", "collision_driver._geom_groups"): "the same: MJX has no public API for the pair groups",
+    ("benchmarks/ant_maze_physics.py", "mujoco.mjx._src"): "the profile times MJX's pipeline pieces one by one",
+    ("benchmarks/ant_maze_physics.py", "collision_driver._geom_groups"): "the profile: each pair group alone",
+    ("benchmarks/ant_maze_physics.py", "collision_driver._COLLISION_FUNC"): "the profile: each group's function",
+    ("benchmarks/ant_maze_physics.py", "collision_driver._numeric"): "the profile: the model's max_geom_pairs",
+    ("benchmarks/ant_maze_physics.py", "collision_driver._GEOM_NO_BROADPHASE"): "the profile: pairs MJX never culls",
     ("benchmarks/train_throughput.py", "fns.chunk._cache_size"): "jax's compile-cache size: evidence of no recompile",
 }
 

@@ -2,11 +2,12 @@
      bits made explicit: bit 0 (1) the floor, which collides with the four feet; bit 1 (2) the maze walls.
 
      envs_mjx/ant_model.py (build_ant_model) loads this file with mujoco.MjSpec and sets, per task: the model name,
-     the solver iterations and line-search iterations, the max_contact_points numeric (MJX's contact cap; removed
-     when there is none; it must stay the first numeric: MJX reads it as numeric_data[id]), the contype of the
-     "body" geoms (0 here, as in brax; the wall bit in the maze), the condim of the walls, the overview camera's
-     position, and adds the maze's wall geoms (classes "wall", "wall_face", "wall_visual") and the target disc
-     (class "target"). As it stands the file is brax's ant on a floor: it opens in MuJoCo's viewer. -->
+     the solver iterations and line-search iterations, the max_contact_points and max_geom_pairs numerics (MJX's
+     contact cap and pair cull; each removed when unused; both must stay the first numerics, one number each: MJX
+     reads them as numeric_data[id]), the contype of the "body" geoms (0 here, as in brax; the wall bit in the maze),
+     the condim of the walls, the overview camera's position, and adds the maze's wall geoms (classes "wall",
+     "wall_face", "wall_capsule", "wall_visual") and the target disc (class "target"). As it stands the file is
+     brax's ant on a floor: it opens in MuJoCo's viewer. -->
 <mujoco model="ant">
   <compiler angle="degree" coordinate="local" inertiafromgeom="true"/>
   <option timestep="0.01" iterations="1" ls_iterations="4" solver="Newton">
@@ -14,6 +15,7 @@
   </option>
   <custom>
     <numeric data="-1" name="max_contact_points"/>
+    <numeric data="-1" name="max_geom_pairs"/>
     <numeric data="0.0 0.0 0.55 1.0 0.0 0.0 0.0 0.0 1.0 0.0 -1.0 0.0 -1.0 0.0 1.0" name="init_qpos"/>
   </custom>
   <default>
@@ -29,6 +31,9 @@
       <geom type="box" contype="0" conaffinity="2" rgba="0.55 0.55 0.7 1" condim="1" priority="1"/>
       <default class="wall_face">
         <geom type="plane" rgba="0 0 0 0"/>
+      </default>
+      <default class="wall_capsule">
+        <geom type="capsule"/>
       </default>
     </default>
     <default class="target">
