@@ -33,6 +33,7 @@ gradient steps per training step's env steps against our A2C's full-batch steps 
     python benchmarks/train_throughput.py --task ant_target --num-envs 4096 --steps 20000000          # one GPU
     python benchmarks/train_throughput.py --task ant_target --num-envs 16 --steps 8000 --ppo-epochs 4 # a CPU
     python benchmarks/train_throughput.py ... --contenders raw,a2c_chunk                           # a subset
+    python benchmarks/train_throughput.py --task ball_maze --obs pixels --frame-stack 4 ...        # pixel A2C
 
 Writes a JSON (`--out`, default `benchmarks/results/train_throughput_<device>_<task>_<envs>.json`: device name,
 versions, settings, every rate and ratio, and `time_per_million_env_steps_s`: the chunk's time split into env,
@@ -91,10 +92,11 @@ def _versions() -> dict:
 
 
 def a2c_config(
-    task: str, num_envs: int, unroll: int, updates_per_chunk: int, reset_mode: str, env: dict | None = None
-) -> train.TrainConfig:
+    task: str, num_envs: int, unroll: int, updates_per_chunk: int, reset_mode: str, env: dict | None = None,
+    frame_stack: int = 1,
+) -> train.TrainConfig:  # fmt: skip
     """Our A2C (method dense, default preset) with brax PPO's network sizes, as this benchmark runs it (`env`:
-    overrides of the task's config)."""
+    overrides of the task's config; `frame_stack`: frames the policy sees)."""
     return train.make_config(
         task,
         "dense",
@@ -104,6 +106,7 @@ def a2c_config(
             "reset_mode": reset_mode,
             "pool_size": 1024,
             "pool_refresh": 16,
+            "frame_stack": frame_stack,
         },
         a2c={"num_envs": num_envs, "unroll_length": unroll},
         network={"policy_hidden_sizes": BRAX_POLICY, "value_hidden_sizes": BRAX_VALUE, "activation": "swish"},
@@ -407,12 +410,17 @@ def main(argv: list[str] | None = None) -> int:
         default="raw,a2c_rollout,a2c_chunk,a2c_loop,brax_ppo,brax_ppo_ant",
         help="comma-separated subset to run, in this order",
     )
+    parser.add_argument("--obs", default=None, help="the task's obs_type (--env.obs_type), e.g. pixels on ball_maze")
+    parser.add_argument("--frame-stack", type=int, default=1, help="frames the policy sees (TrainConfig.frame_stack)")
     parser.add_argument("--out", default=None, help="output JSON path")
     args = parser.parse_args(argv)
     if args.ppo_epochs < 4 or not 0 <= args.ppo_warmup_epochs < args.ppo_epochs:
         parser.error("--ppo-epochs must be >= 4 and --ppo-warmup-epochs in [0, --ppo-epochs)")
 
-    cfg = a2c_config(args.task, args.num_envs, args.unroll, args.updates_per_chunk, args.reset_mode)
+    env = {"obs_type": args.obs} if args.obs else {}
+    cfg = a2c_config(
+        args.task, args.num_envs, args.unroll, args.updates_per_chunk, args.reset_mode, env, args.frame_stack
+    )
     task = train.make_env(cfg.task, cfg.env)
     settings = PPOSettings(num_envs=args.num_envs, unroll_length=args.unroll)
     n_calls = max(1, math.ceil(args.steps / cfg.units_per_chunk))
@@ -427,6 +435,8 @@ def main(argv: list[str] | None = None) -> int:
         "unroll_length": args.unroll,
         "updates_per_chunk": args.updates_per_chunk,
         "reset_mode": args.reset_mode,
+        "env": env,
+        "frame_stack": args.frame_stack,
         "steps_requested": args.steps,
         "ppo_epochs": args.ppo_epochs,
         "ppo_warmup_epochs": args.ppo_warmup_epochs,

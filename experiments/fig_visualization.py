@@ -3,6 +3,7 @@ sub-goal pi_phi assigns them (argmax pi_phi(g|s), what the shaped reward uses).
 
     python experiments/fig_visualization.py --out runs/fig_visualization [--tasks ball_maze ant_target ant_maze]
         [--set TASK=DIR ...] [--sets sets] [--subgoal-preset default] [--subgoal FIELD=VALUE ...] [--seed 0]
+        [--obs state [pixels]]
 
 Per task (:data:`TASKS`: its set and n_g) the sub-goal model is the `subgoals` stage of `sgd_jax.pipeline.stages`
 (keyed by the set's fingerprint and the stage's settings, under OUT/stages/, no u_psi), the same stage the other
@@ -13,6 +14,12 @@ OUT/fig_visualization.json (per task: the set's path and fingerprint, the stage 
 scores.json, i.e. NMI / best-match accuracy / purity of the DTW labels and of the classifier against the truth
 field and the monotonicity of both along the trajectories, the relabelling history's summary; the device).
 `--subgoal FIELD=VALUE` overrides a `SubgoalConfig` field of the preset (it joins the stage's settings).
+
+`--obs state pixels` adds, for each task that can render its frames from its states (ball_maze:
+`sgd_jax.data.observations.RENDERERS`), a second stage learning from the set's states rendered as the pixel env's
+`[84, 84, 3]` frames (the stage's settings gain ``obs: pixels``), drawn beside the state one; its JSON entry is
+``TASK:pixels``, and ``pixels_vs_state`` holds the classifier's and the DTW labels' NMI / best-match accuracy of both
+side by side with each stage's wall time. `--obs pixels` alone draws the pixel stages only.
 """
 
 from __future__ import annotations
@@ -47,6 +54,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--subgoal-preset", default="default", help="sub-goal discovery preset (tiny, default, paper)")
     p.add_argument("--subgoal", action="append", default=[], metavar="FIELD=VALUE", help="a SubgoalConfig override")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--obs",
+        nargs="+",
+        default=["state"],
+        choices=["state", "pixels"],
+        help="what the classifier learns from: the set's states, and/or the frames rendered from them",
+    )
     return p.parse_args(argv)
 
 
@@ -77,20 +91,23 @@ def overrides(args: argparse.Namespace) -> dict:
     return out
 
 
-def stage_settings(args: argparse.Namespace, task: str) -> dict:
-    """The `subgoals` stage's settings (fig_baselines' form: the preset, n_g, no u_psi, the seed; overrides)."""
+def stage_settings(args: argparse.Namespace, task: str, obs: str = "state") -> dict:
+    """The `subgoals` stage's settings (fig_baselines' form: the preset, n_g, no u_psi, the seed; overrides; and
+    ``obs: pixels`` for the stage on rendered frames)."""
     settings = {"preset": args.subgoal_preset, "n_goals": TASKS[task]["n_goals"], "svdd": False, "seed": args.seed}
     extra = overrides(args)
-    return {**settings, "subgoals": extra} if extra else settings
+    settings = {**settings, "subgoals": extra} if extra else settings
+    return {**settings, "obs": "pixels"} if obs == "pixels" else settings
 
 
-def run_task(args: argparse.Namespace, task: str, set_dir: Path) -> tuple[dict, dict]:
-    """Ensures the task's stage; returns its JSON entry and what its panel draws."""
+def run_task(args: argparse.Namespace, task: str, set_dir: Path, obs: str = "state") -> tuple[dict, dict]:
+    """Ensures the task's stage (on `obs`); returns its JSON entry and what its panel draws."""
     tset = data.load(set_dir, require=("obs",))  # sub-goals need the states alone
+    name = task if obs == "state" else f"{task}:pixels"
     t0 = time.perf_counter()
-    st = stages.ensure(Path(args.out) / "stages", "subgoals", set_dir, stage_settings(args, task), tset=tset)
+    st = stages.ensure(Path(args.out) / "stages", "subgoals", set_dir, stage_settings(args, task, obs), tset=tset)
     wall = time.perf_counter() - t0
-    print(f"[{task}] stage subgoals {'built' if st.built else 'reused'}: {st.path} ({wall:.1f} s)", flush=True)
+    print(f"[{name}] stage subgoals {'built' if st.built else 'reused'}: {st.path} ({wall:.1f} s)", flush=True)
     scores = json.loads((st.path / "scores.json").read_text())
     history = json.loads((st.path / "history.json").read_text())
     entry = {
@@ -103,7 +120,7 @@ def run_task(args: argparse.Namespace, task: str, set_dir: Path) -> tuple[dict, 
         "scores": scores,
     }
     panel = {
-        "task": task,
+        "task": name,
         "xy": np.asarray(tset.fields["xy"]) if "xy" in tset.fields else None,
         "pred": np.load(st.path / "predictions.npy"),
         "n_goals": TASKS[task]["n_goals"],
@@ -130,9 +147,31 @@ def panel_title(panel: dict) -> str:
     return title
 
 
+def pixels_vs_state(tasks: dict) -> dict:
+    """Per task run on both: the classifier's and the DTW labels' NMI / best-match accuracy against the truth, and
+    the stage's wall time (the call that built it), states beside pixels."""
+
+    def brief(entry: dict) -> dict:
+        scores = entry["scores"]
+        pick = lambda part: {k: part[k] for k in ("nmi", "best_match_accuracy")} if part else None
+        return {
+            "classifier_vs_truth": pick(scores.get("classifier_vs_truth")),
+            "labels_vs_truth": pick(scores.get("labels_vs_truth")),
+            "stage_wall_s": entry["stage"]["wall_s_last_call"],
+            "iterations": entry["history"]["iterations"],
+        }
+
+    return {
+        task: {"state": brief(tasks[task]), "pixels": brief(tasks[f"{task}:pixels"])}
+        for task in tasks
+        if f"{task}:pixels" in tasks
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     import jax
 
+    from sgd_jax.data.observations import RENDERERS
     from sgd_jax.subgoals.plots import plot_subgoal_panels
 
     args = parse(argv)
@@ -146,8 +185,15 @@ def main(argv: list[str] | None = None) -> int:
     result = {"figure": "fig:visualization", "device": device, "settings": vars(args), "tasks": {}}
     panels = []
     for task in args.tasks:
-        result["tasks"][task], panel = run_task(args, task, set_dirs[task])
-        panels.append({**panel, "title": panel_title(panel)})
+        for obs in args.obs:
+            if obs == "pixels" and task not in RENDERERS:
+                print(f"[{task}] no pixel stage: it cannot render frames from its states", file=sys.stderr)
+                continue
+            name = task if obs == "state" else f"{task}:pixels"
+            result["tasks"][name], panel = run_task(args, task, set_dirs[task], obs)
+            panels.append({**panel, "title": panel_title(panel)})
+    if "pixels" in args.obs and "state" in args.obs:
+        result["pixels_vs_state"] = pixels_vs_state(result["tasks"])
     atomic_write_text(out / "fig_visualization.json", json.dumps(jsonable(result), indent=2) + "\n")
     title = f"fig:visualization: states by argmax pi_phi(g|s)\n(sub-goal preset {args.subgoal_preset}, {device})"
     plot_subgoal_panels(out / "fig_visualization.png", panels, title=title)

@@ -15,6 +15,11 @@ return from each state (gamma^(T-1-t) for a successful trajectory of T steps, 0 
 with a value that matches the sparse task; `critic="fresh"` leaves it at its initialisation. The policy and value
 MLPs share no layer, so fitting V does not move the policy.
 
+Pixels: where the policy's env shows frames (ball_maze's `obs_type="pixels"`) and the set stores states, the rows
+hold the stored states (stacked like the frames, below) and every minibatch and held-out block is rendered on the
+device (`BCData.obs_fn`, `sgd_jax.data.observations`): the policy learns from the frames its env would show at the
+set's states, and the set stays state-only.
+
 Observations go through the normaliser the policy will run with: its statistics are the training split's (fixed
 during cloning) and travel with the policy. Trajectories are split, by trajectory, into a training and a held-out
 set (`val_fraction`); each chunk reports the held-out loss and action error, the best parameters are kept, and
@@ -39,6 +44,7 @@ from sgd_jax.agents.a2c import A2CConfig, RunningStats, forward, init_stats, upd
 from sgd_jax.agents.a2c.networks import ActorCritic
 from sgd_jax.core.config import preset as lookup_preset
 from sgd_jax.core.keys import raw_key
+from sgd_jax.data.observations import ObsTransform
 
 CRITICS = ("returns", "fresh")
 
@@ -110,11 +116,30 @@ class BCData:
     """(observation, raw action, value target) rows of one split, on device."""
 
     obs: jax.Array
-    """`[N, *obs_shape]` as the set stores them (float32 states, uint8 or float32 frames)."""
+    """`[N, *stored_shape]` as the set stores them (float32 states, uint8 or float32 frames; stacks of `frame_stack`
+    of them on the last axis)."""
     raw_action: jax.Array
     """The policy's raw action `[N, A]` (pre-tanh for a tanh-Gaussian), int32 `[N]` for a categorical policy."""
     value_target: jax.Array
     """Discounted sparse return from each state `[N]`."""
+    obs_fn: ObsTransform | None = struct.field(pytree_node=False, default=None)
+    """What renders the policy's observations from `obs` (stacks of frames from stacks of states), or None (`obs`
+    are the policy's observations). Static: rows sliced from the split keep it."""
+
+    def inputs(self) -> jax.Array:
+        """The policy's observations of these rows `[N, *obs_shape]`: `obs_fn(obs)`, or `obs`."""
+        return self.obs if self.obs_fn is None else self.obs_fn(self.obs)
+
+    @property
+    def input_spec(self) -> jax.ShapeDtypeStruct:
+        """One policy observation's shape and dtype."""
+        if self.obs_fn is None:
+            return jax.ShapeDtypeStruct(self.obs.shape[1:], self.obs.dtype)
+        return jax.ShapeDtypeStruct(self.obs_fn.shape, self.obs_fn.dtype)
+
+    def rows_per_pass(self, eval_batch: int) -> int:
+        """Rows per forward pass over the whole split: `eval_batch`, at most `obs_fn.rows_per_pass` frames' worth."""
+        return eval_batch if self.obs_fn is None else min(eval_batch, self.obs_fn.rows_per_pass)
 
 
 def _rows_per_trajectory(tset: data.TrajectorySet) -> tuple[list[np.ndarray], list[int]]:
@@ -173,15 +198,22 @@ def prepare(
     cfg: BCConfig,
     seed: int,
     frame_stack: int = 1,
+    obs_fn: ObsTransform | None = None,
 ) -> tuple[BCData, BCData, dict[str, Any]]:
     """The training and held-out splits of `tset` (observations as stacks of `frame_stack` frames), and what was
-    done (counts, clip share, split) as JSON values."""
+    done (counts, clip share, split, what the observations are) as JSON values.
+
+    `obs_fn`: the single-frame renderer of the policy's frames from the set's states
+    (`sgd_jax.data.observations.for_env`); the rows then hold stacks of states, and `obs_fn.stacked(frame_stack)`
+    renders them into the stacks of frames, batch by batch (a trajectory's first frame repeated where t < k, as the
+    env's frame stack starts an episode)."""
     if "action" not in tset.fields:
         raise ValueError("behaviour cloning needs actions: the trajectory set has no 'action' field")
     rows, _ = _rows_per_trajectory(tset)
     targets = value_targets(tset, discount)
     raw, at_clip = raw_actions(tset.fields["action"], discrete=discrete, squash=squash, clip=cfg.action_clip)
     train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed)
+    render = None if obs_fn is None else obs_fn.stacked(frame_stack)
 
     def split(indices: np.ndarray) -> BCData:
         picked = np.concatenate([rows[i] for i in indices])
@@ -192,6 +224,7 @@ def prepare(
             obs=jnp.asarray(stacks if frame_stack > 1 else obs[picked]),
             raw_action=jnp.asarray(raw[picked]),
             value_target=jnp.asarray(np.concatenate([targets[i] for i in indices])),
+            obs_fn=render,
         )
 
     info = {
@@ -200,7 +233,10 @@ def prepare(
         "val_trajectories": [int(i) for i in val_idx],
         "action_components_at_clip": at_clip,
         "final_row_dropped": data.has_final_row(tset),
+        "obs": {"type": "state", "rendered_from": None} if render is None else render.describe(),
     }
+    if render is None and tset.fields["obs"].ndim == 4:
+        info["obs"]["type"] = "pixels"
     return split(train_idx), split(val_idx), info
 
 
@@ -221,7 +257,7 @@ def row_terms(
 ) -> dict[str, jax.Array]:
     """Per row `[N]`: the policy's NLL of the expert's raw action, the critic's loss and the action error (1 for a
     wrong categorical mode, else the mean |a_mode - a_expert| over components, in env-action units)."""
-    out = forward(network, params, obs_stats, batch.obs, a2c_cfg)
+    out = forward(network, params, obs_stats, batch.inputs(), a2c_cfg)
     mode = out.dist.mode()
     if jnp.issubdtype(mode.dtype, jnp.integer):
         error = (mode != batch.raw_action).astype(jnp.float32)
@@ -257,17 +293,21 @@ def make_optimizer(cfg: BCConfig) -> optax.GradientTransformation:
 
 
 def init_state(key: jax.Array, train: BCData, *, network: ActorCritic, optimizer: Any, a2c_cfg: A2CConfig) -> BCState:
-    """Fresh parameters (the network's own initialisation) and the training split's normaliser statistics."""
+    """Fresh parameters (the network's own initialisation) and the training split's normaliser statistics (none for
+    rendered frames, which are not normalised)."""
     k_params, k_run = jax.random.split(raw_key(key))
-    params = network.init(k_params, jnp.zeros(train.obs.shape[1:], train.obs.dtype))
-    return fitting.fresh_state(params, optimizer, set_statistics(train.obs, a2c_cfg), k_run)
+    spec = train.input_spec
+    params = network.init(k_params, jnp.zeros(spec.shape, spec.dtype))
+    stats = set_statistics(train.obs, a2c_cfg) if train.obs_fn is None else init_stats((1,))
+    return fitting.fresh_state(params, optimizer, stats, k_run)
 
 
 def evaluate_split(
     params: Any, obs_stats: RunningStats, split: BCData, *, network: ActorCritic, a2c_cfg: A2CConfig, cfg: BCConfig
 ) -> dict[str, jax.Array]:
-    """Exact means of the loss and its parts over a whole split, `cfg.eval_batch` rows per forward pass."""
-    blocks, mask, n = fitting.split_blocks(split, cfg.eval_batch)
+    """Exact means of the loss and its parts over a whole split, `cfg.eval_batch` rows per forward pass (fewer for
+    rendered frames: `BCData.rows_per_pass`)."""
+    blocks, mask, n = fitting.split_blocks(split, split.rows_per_pass(cfg.eval_batch))
 
     def one(block_and_mask: tuple[BCData, jax.Array]) -> dict[str, jax.Array]:
         block, m = block_and_mask

@@ -33,6 +33,10 @@ stops when the held-out loss has not improved for `patience` chunks.
 where the targets vary most (gamma^(T-1) over the set's lengths T, or 0 after a failure); `target_std` of a bin is
 the spread of its targets, the error a regressor that cannot tell its states apart cannot beat.
 
+Pixels: V_hat of a pixel env (`obs_type="pixels"`) on a set of the task's states learns from the frames the env
+would show at the set's states, rendered on the device batch by batch (`ValueData.obs_fn`,
+`sgd_jax.data.observations`); the model then takes the env's frames (the reward reads the newest of a frame stack).
+
 The model on disk is `sgd_jax.agents.value_model`.
 """
 
@@ -57,6 +61,7 @@ from sgd_jax.agents.a2c.networks import ACTIVATIONS, MLP, A3CTorso
 from sgd_jax.agents.bc import split_trajectories, value_targets
 from sgd_jax.core.config import preset as lookup_preset
 from sgd_jax.core.keys import raw_key
+from sgd_jax.data.observations import ObsTransform
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +197,16 @@ class ValueData:
     """The discounted sparse return from each state `[N]` (0 along an unsuccessful trajectory)."""
     step: jax.Array
     """int32 `[N]`: the state's time step t from its trajectory's start (0 at the first state)."""
+    obs_fn: ObsTransform | None = struct.field(pytree_node=False, default=None)
+    """What renders V_hat's observations from `obs` (frames from states), or None (`obs` are V_hat's). Static."""
+
+    def inputs(self) -> jax.Array:
+        """V_hat's observations of these rows `[N, *obs_shape]`: `obs_fn(obs)`, or `obs`."""
+        return self.obs if self.obs_fn is None else self.obs_fn(self.obs)
+
+    def rows_per_pass(self, eval_batch: int) -> int:
+        """Rows per forward pass over the whole split: `eval_batch`, at most `obs_fn.rows_per_pass`."""
+        return eval_batch if self.obs_fn is None else min(eval_batch, self.obs_fn.rows_per_pass)
 
 
 def trajectory_rows(tset: data.TrajectorySet, discount: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -203,9 +218,10 @@ def trajectory_rows(tset: data.TrajectorySet, discount: float) -> tuple[list[np.
 
 
 def prepare(
-    tset: data.TrajectorySet, *, discount: float, cfg: ValueConfig, seed: int
+    tset: data.TrajectorySet, *, discount: float, cfg: ValueConfig, seed: int, obs_fn: ObsTransform | None = None
 ) -> tuple[ValueData, ValueData, dict[str, Any]]:
-    """The training and held-out splits of `tset`, and what was done (counts, split, targets) as JSON values."""
+    """The training and held-out splits of `tset`, and what was done (counts, split, targets, what the observations
+    are) as JSON values. `obs_fn`: V_hat's frames are rendered from the set's states (`ValueData.obs_fn`)."""
     if not 0.0 <= discount <= 1.0:
         raise ValueError(f"the discount must be in [0, 1], got {discount}")
     rows, targets = trajectory_rows(tset, discount)
@@ -219,6 +235,7 @@ def prepare(
             obs=jnp.asarray(tset.fields["obs"][np.concatenate([rows[i] for i in indices])]),
             target=jnp.asarray(np.concatenate([targets[i] for i in indices])),
             step=jnp.asarray(np.concatenate([np.arange(len(rows[i]), dtype=np.int32) for i in indices])),
+            obs_fn=obs_fn,
         )
 
     success = tset.success if tset.success is not None else [True] * tset.num_trajectories
@@ -228,8 +245,16 @@ def prepare(
         "val_trajectories": [int(i) for i in val_idx],
         "final_row_dropped": data.has_final_row(tset),
         "start_targets": _moments(np.asarray([t[0] for t in targets if len(t)], np.float64)),
+        "obs": obs_description(tset, obs_fn),
     }
     return split(train_idx), split(val_idx), info
+
+
+def obs_description(tset: data.TrajectorySet, obs_fn: ObsTransform | None) -> dict[str, Any]:
+    """What V_hat's observations are (saved with the model): `obs_fn.describe()`, or the set's own."""
+    if obs_fn is not None:
+        return obs_fn.describe()
+    return {"type": "pixels" if tset.fields["obs"].ndim == 4 else "state", "rendered_from": None}
 
 
 def _moments(x: np.ndarray) -> dict[str, float | None]:
@@ -249,17 +274,19 @@ def make_optimizer(cfg: ValueConfig) -> optax.GradientTransformation:
 
 
 def init_state(key: jax.Array, train: ValueData, *, network: ValueNet, optimizer: Any, cfg: ValueConfig) -> ValueState:
-    """Fresh parameters and the training split's normaliser statistics."""
+    """Fresh parameters and the training split's normaliser statistics (none for rendered frames)."""
     k_params, k_run = jax.random.split(raw_key(key))
-    params = network.init(k_params, jnp.zeros(train.obs.shape[1:], jnp.float32))
-    return fitting.fresh_state(params, optimizer, fit_statistics(train.obs, cfg), k_run)
+    shape = train.obs.shape[1:] if train.obs_fn is None else train.obs_fn.shape
+    params = network.init(k_params, jnp.zeros(shape, jnp.float32))
+    stats = fit_statistics(train.obs, cfg) if train.obs_fn is None else init_stats((1,))
+    return fitting.fresh_state(params, optimizer, stats, k_run)
 
 
 def loss(
     params: Any, obs_stats: RunningStats, batch: ValueData, *, network: ValueNet, cfg: ValueConfig
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """mean 0.5 (target - V_hat)^2 of `batch`, and its mean absolute error."""
-    error = value_of(network, params, obs_stats, batch.obs, cfg) - batch.target
+    error = value_of(network, params, obs_stats, batch.inputs(), cfg) - batch.target
     total = 0.5 * jnp.mean(jnp.square(error))
     return total, {"loss": total, "mae": jnp.mean(jnp.abs(error))}
 
@@ -268,11 +295,11 @@ def evaluate_split(
     params: Any, obs_stats: RunningStats, split: ValueData, *, network: ValueNet, cfg: ValueConfig
 ) -> dict[str, jax.Array]:
     """Exact held-out loss, mean absolute error, and the error at the first states (`start_mae`, `start_rmse`)."""
-    blocks, mask, n = fitting.split_blocks(split, cfg.eval_batch)
+    blocks, mask, n = fitting.split_blocks(split, split.rows_per_pass(cfg.eval_batch))
 
     def one(block_and_mask: tuple[ValueData, jax.Array]) -> dict[str, jax.Array]:
         block, m = block_and_mask
-        error = value_of(network, params, obs_stats, block.obs, cfg) - block.target
+        error = value_of(network, params, obs_stats, block.inputs(), cfg) - block.target
         start = m * (block.step == 0)
         return {
             "sq": jnp.sum(m * jnp.square(error)),
@@ -324,11 +351,19 @@ def make_learner(train: ValueData, val: ValueData, *, network: ValueNet, cfg: Va
 # Host-side: predictions and the error by time step
 
 
-def predict(network: ValueNet, params: Any, obs_stats: RunningStats, obs: Any, cfg: ValueConfig) -> np.ndarray:
-    """V_hat of observations `[N, *obs_shape]` as float64 `[N]`, `cfg.eval_batch` states per jitted call."""
-    fn = jax.jit(functools.partial(value_of, network, cfg=cfg))
-    n = int(obs.shape[0])
-    parts = [np.asarray(fn(params, obs_stats, obs[i : i + cfg.eval_batch])) for i in range(0, n, cfg.eval_batch)]
+def predict(
+    network: ValueNet, params: Any, obs_stats: RunningStats, obs: Any, cfg: ValueConfig,
+    obs_fn: ObsTransform | None = None,
+) -> np.ndarray:  # fmt: skip
+    """V_hat of observations `[N, *obs_shape]` (`[N, *obs_fn.stored_shape]`, rendered, with `obs_fn`) as float64
+    `[N]`, `cfg.eval_batch` states per jitted call (at most `obs_fn.rows_per_pass`)."""
+
+    def fn(params: Any, obs_stats: RunningStats, block: jax.Array) -> jax.Array:
+        return value_of(network, params, obs_stats, block if obs_fn is None else obs_fn(block), cfg)
+
+    fn = jax.jit(fn)
+    n, step = int(obs.shape[0]), cfg.eval_batch if obs_fn is None else min(cfg.eval_batch, obs_fn.rows_per_pass)
+    parts = [np.asarray(fn(params, obs_stats, obs[i : i + step])) for i in range(0, n, step)]
     return np.concatenate(parts).astype(np.float64) if parts else np.zeros((0,), np.float64)
 
 

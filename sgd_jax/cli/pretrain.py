@@ -6,6 +6,8 @@
 The policy's network and normalisation come from `--preset` and the `--network.FIELD` / `--a2c.FIELD` / `--env.FIELD`
 flags, exactly as `python -m sgd_jax.train` reads them, so the RL run that starts from it (`--init-policy RUN`)
 must use the same ones (it is refused otherwise, naming both sides). `--bc.FIELD` sets the cloning itself.
+`--obs pixels` (ball_maze; the same as `--env.obs_type pixels`) clones a pixel policy from a set of states: the
+frames its env would show are rendered from the set's states batch by batch (with `--frame-stack k`, stacks of k).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from sgd_jax.agents.a2c.networks import NetworkConfig
 from sgd_jax.agents.bc import BCConfig
 from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
-from sgd_jax.cli.train import known_task
+from sgd_jax.cli.train import add_obs_flag, env_with_obs, known_task
 from sgd_jax.core.config import PRESETS
 from sgd_jax.train import all_tasks, task_config_class
 from sgd_jax.train.pretrain import pretrain
@@ -38,6 +40,7 @@ def build_parser(task: str | None) -> ArgumentParser:
     parser.add_argument(
         "--frame-stack", type=int, default=1, help="frames the policy sees (newest last), as train's --frame-stack"
     )
+    add_obs_flag(parser)
     parser.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_dataclass_args(parser, BCConfig, "bc.", title="behaviour cloning (BCConfig; the preset's by default)")
@@ -55,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser(known_task(argv, prog("sgd_jax.pretrain", "sgd-pretrain"))).parse_args(argv)
     values = vars(args)
     env = {k[len("env.") :]: v for k, v in values.items() if k.startswith("env.")}
+    env = env_with_obs(env, args.obs, args.task)
     bc_cfg = BCConfig.preset(args.preset, **given_fields(args, BCConfig, "bc."))
     summary = pretrain(
         args.task,

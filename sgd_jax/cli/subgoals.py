@@ -11,7 +11,13 @@ plane, field ``xy``, coloured by sub-goal; skipped with a note without ``xy``), 
 what :mod:`sgd_jax.methods.subgoal_rewards` loads)::
 
     python -m sgd_jax.subgoals --trajectories DIR --n-goals 15 --run-dir DIR [--resume] [--preset tiny|default|paper]
-        [--iterations N] [--seed S] [--no-svdd] [--quiet] [--FIELD V (SubgoalConfig)] [--svdd.FIELD V (SVDDConfig)]
+        [--iterations N] [--seed S] [--no-svdd] [--obs state|pixels] [--quiet] [--FIELD V (SubgoalConfig)]
+        [--svdd.FIELD V (SVDDConfig)]
+
+``--obs pixels`` (ball_maze): pi_phi and u_psi learn from the ``[84, 84, 3]`` frames the task's ``obs_type=pixels``
+env shows at the set's states, rendered on the device batch by batch (:mod:`sgd_jax.data.observations`; the set
+stays state-only), with the conv torso; model.json records it, and the sub-goal reward then reads a pixel env's
+frames (the newest of a frame stack) or renders a state env's.
 
 (or `sgd-subgoals ...`). The preset sets the schedule; every ``--FIELD`` (:class:`SubgoalConfig`, ``--n-goals``
 among them, 15 unless given) and ``--svdd.FIELD`` (:class:`sgd_jax.subgoals.svdd.SVDDConfig`) flag overrides it.
@@ -27,6 +33,7 @@ from collections.abc import Sequence
 from sgd_jax import data as tj
 from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, InputError, prog, run_command
+from sgd_jax.data import observations
 from sgd_jax.subgoals import svdd
 from sgd_jax.subgoals.config import PRESETS, SubgoalConfig
 from sgd_jax.subgoals.discover import discover
@@ -47,6 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=None, help="stop after N SGD iterations at most")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     p.add_argument("--no-svdd", action="store_true", help="skip training the Deep SVDD utility u_psi")
+    p.add_argument(
+        "--obs",
+        choices=observations.OBS_TYPES,
+        default="state",
+        help="state: the set's observations as stored (default); pixels: frames rendered from its states",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     title = "sub-goals (SubgoalConfig: the preset's values unless given)"
     add_dataclass_args(p, SubgoalConfig, "", title=title, defaults={"n_goals": N_GOALS})
@@ -54,8 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _inputs(args: argparse.Namespace) -> tuple[SubgoalConfig, svdd.SVDDConfig | None, tj.TrajectorySet]:
-    """The configs and the set; ValueError / OSError if bad (the set's own checks are `discover`'s)."""
+def _inputs(
+    args: argparse.Namespace,
+) -> tuple[SubgoalConfig, svdd.SVDDConfig | None, tj.TrajectorySet, observations.ObsTransform | None]:
+    """The configs, the set and its obs transform; ValueError / OSError if bad (the set's own checks are
+    `discover`'s)."""
     if args.iterations is not None and args.iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
     svdd_fields = given_fields(args, svdd.SVDDConfig, "svdd.")
@@ -64,7 +80,7 @@ def _inputs(args: argparse.Namespace) -> tuple[SubgoalConfig, svdd.SVDDConfig | 
     cfg = SubgoalConfig.preset(args.preset, **given_fields(args, SubgoalConfig))
     svdd_cfg = None if args.no_svdd else svdd.SVDDConfig.preset(args.preset, **svdd_fields)
     tset = tj.load(args.trajectories, require=("obs",))
-    return cfg, svdd_cfg, tset
+    return cfg, svdd_cfg, tset, observations.for_set(tset, args.obs)
 
 
 @run_command
@@ -75,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     shorter than ``--n-goals``) or a run directory that already holds a run (without ``--resume``) writes nothing.
     """
     args = build_parser().parse_args(argv)
-    cfg, svdd_cfg, tset = _inputs(args)
+    cfg, svdd_cfg, tset, obs_fn = _inputs(args)
     out = discover(
         tset,
         args.run_dir,
@@ -87,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         seed=args.seed,
         resume=args.resume,
         progress=not args.quiet,
+        obs_fn=obs_fn,
     )
     print(json.dumps(out, indent=2))
     return 0

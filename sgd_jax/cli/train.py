@@ -11,6 +11,7 @@ is written (`sgd_jax.cli.errors`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -23,7 +24,16 @@ from sgd_jax.agents.a2c.networks import NetworkConfig
 from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, InputError, prog, run_command
 
-__all__ = ["add_train_flags", "build_parser", "config_from_args", "config_sections", "known_task", "main"]
+__all__ = [
+    "add_obs_flag",
+    "add_train_flags",
+    "build_parser",
+    "config_from_args",
+    "config_sections",
+    "env_with_obs",
+    "known_task",
+    "main",
+]
 
 #: TrainConfig fields with a flag of their own in a command (not generated): the run's identity.
 IDENTITY = ("task", "method", "preset")
@@ -60,6 +70,29 @@ def add_train_flags(parser: argparse.ArgumentParser, task: str | None, *, skip: 
     add_dataclass_args(parser, NetworkConfig, "network.", title="network (NetworkConfig)")
     if task is not None:
         add_dataclass_args(parser, train.task_config_class(task), "env.", title=f"env ({task} config)")
+
+
+def add_obs_flag(parser: argparse.ArgumentParser) -> None:
+    """``--obs state|pixels``, the learners' observations (BC, V_hat): ``--env.obs_type`` under another name."""
+    parser.add_argument(
+        "--obs",
+        choices=("state", "pixels"),
+        default=None,
+        help="the env's observations (its --env.obs_type): pixels renders the frames from a set of states, on the "
+        "device, batch by batch",
+    )
+
+
+def env_with_obs(env: dict[str, Any], obs: str | None, task: str) -> dict[str, Any]:
+    """The env options ``env`` with ``--obs`` (None: not given) as ``obs_type``; InputError if ``--env.obs_type``
+    says otherwise or ``task`` has no ``obs_type`` option."""
+    if obs is None:
+        return env
+    if "obs_type" not in {f.name for f in dataclasses.fields(train.task_config_class(task))}:
+        raise InputError(f"--obs {obs}: task {task!r} has one kind of observation (its config has no obs_type)")
+    if env.get("obs_type", obs) != obs:
+        raise InputError(f"--obs {obs} and --env.obs_type {env['obs_type']} disagree: give one")
+    return {**env, "obs_type": obs}
 
 
 def config_sections(args: argparse.Namespace, task: str | None) -> dict[str, dict]:

@@ -7,7 +7,8 @@
 V_hat regresses each state's discounted sparse return in the set (gamma^(T-1-t) along a success, 0 along a
 failure), with `--discount` the RL run's `--a2c.discount` (the preset's 0.99 by default; the methods refuse a model
 of another gamma). `--value.FIELD` sets the network and the regression; `--env.FIELD` the task's options (the
-observations must be the set's). The held-out error by time step from the trajectories' starts is in RUN/eval.json.
+observations must be the set's, or, with `--obs pixels` (`--env.obs_type pixels`, ball_maze), frames rendered from
+its states). The held-out error by time step from the trajectories' starts is in RUN/eval.json.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import sys
 from sgd_jax.agents.value import ValueConfig
 from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
-from sgd_jax.cli.train import known_task
+from sgd_jax.cli.train import add_obs_flag, env_with_obs, known_task
 from sgd_jax.core.config import PRESETS
 from sgd_jax.train import all_tasks, task_config_class
 from sgd_jax.train.value import fit_value
@@ -39,6 +40,7 @@ def build_parser(task: str | None) -> ArgumentParser:
         "--discount", type=float, default=None, help="gamma of the targets: the RL run's --a2c.discount (default 0.99)"
     )
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (initialisation, held-out split, batches)")
+    add_obs_flag(parser)
     parser.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_dataclass_args(parser, ValueConfig, "value.", title="V_hat (ValueConfig; the preset's by default)")
@@ -52,7 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (2 for bad input, before anything is written)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(known_task(argv, prog(COMMAND, SCRIPT))).parse_args(argv)
-    env = {k[len("env.") :]: v for k, v in vars(args).items() if k.startswith("env.")}
+    env = env_with_obs(
+        {k[len("env.") :]: v for k, v in vars(args).items() if k.startswith("env.")}, args.obs, args.task
+    )
     value_cfg = ValueConfig.preset(args.preset, **given_fields(args, ValueConfig, "value."))
     summary = fit_value(
         args.task,

@@ -8,9 +8,12 @@ The format is described in :mod:`sgd_jax.data.format`. Modules, from the bottom 
 - ``padding``: :func:`padded`, :class:`PaddedBatch`;
 - ``io``: :func:`load`, :func:`save`;
 - ``importers``: :func:`import_state_folder` (the authors' one-.npy-per-trajectory layout);
-- ``synthetic``: sets with known sub-goals (import it as ``from sgd_jax.data import synthetic``).
+- ``synthetic``: sets with known sub-goals (import it as ``from sgd_jax.data import synthetic``);
+- ``observations``: the learners' observations made from the stored ones on the device, batch by batch (ball_maze's
+  pixel frames from its states, ``--obs pixels``; import it as ``from sgd_jax.data import observations``).
 
-The CLI is :mod:`sgd_jax.cli.trajectories` (``python -m sgd_jax.trajectories``). Its code uses NumPy only (no JAX).
+The CLI is :mod:`sgd_jax.cli.trajectories` (``python -m sgd_jax.trajectories``). Its code uses NumPy only (no JAX),
+but for ``observations``, which this package does not import.
 """
 
 from sgd_jax.data.conventions import fingerprint, has_final_row

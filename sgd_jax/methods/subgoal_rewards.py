@@ -30,6 +30,14 @@ own input statistics (``reward_params["obs_norm"]``), applied here exactly as in
 are (images: the env's uint8 frames and the set's float32 copies of them are the same input, see
 :class:`sgd_jax.subgoals.ConvTorso`).
 
+Pixels and frame stacks. The reward is given the env's single observation (the training program cuts a frame stack
+to its newest frame, ``sgd_jax.train.steps.newest_frames``), so the model must take one env frame: a model trained
+on pixels (``python -m sgd_jax.subgoals --obs pixels``: frames rendered from the set's states; model.json's
+``obs``) reads a pixel env's frames (``--env.obs_type pixels``) as they are, and renders a state env's states the
+same way it was trained (:mod:`sgd_jax.data.observations`, with the run's env options); a state model reads a
+state env. Anything else (a state model on a pixel env, a model of stacked frames, a pixel model on a task that
+cannot render) is refused by :func:`model_inputs`, naming both sides.
+
 Everything here is pure and jittable: ``reward_fn(reward_params, transition) -> reward [...]`` over any leading dims,
 with ``reward_params = {"classifier": params, "obs_norm": {"mean", "std"}, "svdd": SVDDModel, "delta": float32 []}``
 (``obs_norm`` only for a standardised model, the last two only with ``use_utility``) a pytree argument.
@@ -51,6 +59,8 @@ import jax.numpy as jnp
 from envs_mjx.spec import obs_spec
 from sgd_jax import subgoals
 from sgd_jax.core.types import RewardFn
+from sgd_jax.data import observations
+from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals import svdd as svdd_lib
 
 __all__ = [
@@ -58,6 +68,7 @@ __all__ = [
     "SubgoalRewardConfig",
     "make_potential",
     "make_subgoal_reward",
+    "model_inputs",
     "potential",
     "register",
     "reward_params_of",
@@ -107,19 +118,32 @@ def _flat(obs: jax.Array, obs_shape: Sequence[int]) -> tuple[jax.Array, tuple[in
     return x, lead, finite
 
 
+def _inputs(
+    obs: jax.Array, obs_shape: Sequence[int], obs_fn: ObsTransform | None
+) -> tuple[jax.Array, tuple[int, ...], jax.Array]:
+    """:func:`_flat` of ``obs`` ``[..., *obs_shape]``, or, with ``obs_fn``, of ``obs`` ``[..., *obs_fn.stored_shape]``
+    then rendered (``[M, *obs_fn.shape]``; non-finite states rendered from zeros, and flagged)."""
+    if obs_fn is None:
+        return _flat(obs, obs_shape)
+    x, lead, finite = _flat(obs, obs_fn.stored_shape)
+    return obs_fn(x), lead, finite
+
+
 def potential(
     classifier_params: Any,
     network: subgoals.SubgoalNet,
     obs: jax.Array,
     obs_shape: Sequence[int],
     obs_norm: Any = None,
+    obs_fn: ObsTransform | None = None,
 ) -> jax.Array:
-    """``eq:extreward``'s ``Phi(s) = argmax_j pi_phi(j | s)`` as float32 ``[...]`` for ``obs`` ``[..., *obs_shape]``.
+    """``eq:extreward``'s ``Phi(s) = argmax_j pi_phi(j | s)`` as float32 ``[...]`` for ``obs`` ``[..., *obs_shape]``
+    (``[..., *obs_fn.stored_shape]`` with ``obs_fn``, which renders pi_phi's inputs of ``obs_shape`` from them).
 
     ``obs_norm``: ``{"mean", "std"}``, the model's input standardisation, or None (raw states). Non-finite states
     get 0.
     """
-    x, lead, finite = _flat(obs, obs_shape)
+    x, lead, finite = _inputs(obs, obs_shape, obs_fn)
     if obs_norm is not None:
         x = subgoals.standardize(x, obs_norm["mean"], obs_norm["std"])
     logits, _ = network.apply(classifier_params, x)
@@ -127,13 +151,16 @@ def potential(
     return phi.reshape(lead)
 
 
-def make_support(obs_shape: Sequence[int], svdd: svdd_lib.SVDDConfig) -> Callable[[Any, jax.Array], jax.Array]:
-    """``support_fn(reward_params, obs [..., *obs_shape]) -> bool [...]``: ``u_psi(s) <= delta``."""
+def make_support(
+    obs_shape: Sequence[int], svdd: svdd_lib.SVDDConfig, obs_fn: ObsTransform | None = None
+) -> Callable[[Any, jax.Array], jax.Array]:
+    """``support_fn(reward_params, obs [..., *obs_shape]) -> bool [...]``: ``u_psi(s) <= delta`` (``obs_fn``: as
+    :func:`potential`)."""
     obs_shape = tuple(obs_shape)
     svdd_net = svdd_lib.make_network(svdd, obs_shape)
 
     def support_fn(reward_params: Any, obs: jax.Array) -> jax.Array:
-        x, lead, _ = _flat(obs, obs_shape)
+        x, lead, _ = _inputs(obs, obs_shape, obs_fn)
         return svdd_lib.score(reward_params["svdd"], svdd_net, x).reshape(lead) <= reward_params["delta"]
 
     return support_fn
@@ -145,17 +172,20 @@ def make_potential(
     *,
     use_utility: bool = False,
     svdd: svdd_lib.SVDDConfig | None = None,
+    obs_fn: ObsTransform | None = None,
 ) -> Callable[[Any, jax.Array], jax.Array]:
     """``potential_fn(reward_params, obs [..., *obs_shape]) -> Phi [...]``: ``eq:extreward``, or ``eq:1classextreward``
-    (``use_utility``, needs ``svdd``): ``1{u_psi(s) <= delta} * argmax_j pi_phi(j | s)``."""
+    (``use_utility``, needs ``svdd``): ``1{u_psi(s) <= delta} * argmax_j pi_phi(j | s)``. ``obs_fn``: the model's
+    inputs of ``obs_shape`` are rendered from ``obs`` ``[..., *obs_fn.stored_shape]`` (see :func:`model_inputs`)."""
     obs_shape = tuple(obs_shape)
     network = subgoals.make_network(classifier, obs_shape)
     if use_utility and svdd is None:
         raise ValueError("use_utility needs the Deep SVDD config (svdd=...)")
-    support_fn = make_support(obs_shape, svdd) if use_utility else None
+    support_fn = make_support(obs_shape, svdd, obs_fn) if use_utility else None
 
     def potential_fn(reward_params: Any, obs: jax.Array) -> jax.Array:
-        phi = potential(reward_params["classifier"], network, obs, obs_shape, reward_params.get("obs_norm"))
+        norm = reward_params.get("obs_norm")
+        phi = potential(reward_params["classifier"], network, obs, obs_shape, norm, obs_fn)
         if support_fn is None:
             return phi
         return jnp.where(support_fn(reward_params, obs), phi, 0.0)
@@ -169,17 +199,19 @@ def make_subgoal_reward(
     classifier: subgoals.SubgoalConfig,
     obs_shape: Sequence[int],
     svdd: svdd_lib.SVDDConfig | None = None,
+    obs_fn: ObsTransform | None = None,
 ) -> RewardFn:
     """The shaped reward ``reward_fn(reward_params, transition) -> r + gamma Phi(s') - Phi(s)``, float32 ``[...]``.
 
-    ``transition`` needs ``obs``, ``next_obs`` (``[..., *obs_shape]``), ``reward``, ``done``, ``truncation``
-    (``[...]``) and ``info["success"]`` (``[...]``, with ``terminal_potential="goal_partition"``); terminal cases as in
-    the module docstring.
+    ``transition`` needs ``obs``, ``next_obs`` (``[..., *obs_shape]``, or ``[..., *obs_fn.stored_shape]`` with
+    ``obs_fn``: the model's inputs are rendered from them), ``reward``, ``done``, ``truncation`` (``[...]``) and
+    ``info["success"]`` (``[...]``, with ``terminal_potential="goal_partition"``); terminal cases as in the module
+    docstring.
     """
-    potential_fn = make_potential(classifier, obs_shape, use_utility=cfg.use_utility, svdd=svdd)
+    potential_fn = make_potential(classifier, obs_shape, use_utility=cfg.use_utility, svdd=svdd, obs_fn=obs_fn)
     n_goals = float(classifier.n_goals)
-    index_fn = make_potential(classifier, obs_shape)  # pi_phi's sub-goal index, ungated
-    gate_fn = make_support(obs_shape, svdd) if cfg.use_utility else None
+    index_fn = make_potential(classifier, obs_shape, obs_fn=obs_fn)  # pi_phi's sub-goal index, ungated
+    gate_fn = make_support(obs_shape, svdd, obs_fn) if cfg.use_utility else None
 
     def diagnostics(reward_params: Any, transition: Any) -> dict[str, jax.Array]:
         """What the reward sees, per step `[...]`: Phi(s) (`potential`), pi_phi's sub-goal of s (`subgoal`), with
@@ -237,15 +269,64 @@ def _factory(
     if model_dir is None:
         raise ValueError("the sub-goal reward needs --reward-kw model_dir=RUN_DIR (a python -m sgd_jax.subgoals run)")
     model = subgoals.load_model(str(model_dir), user="--reward-kw model_dir=")
-    obs_shape = tuple(obs_spec(env).shape)
-    if obs_shape != model.obs_shape:
-        raise ValueError(
-            f"{model_dir}: the sub-goal model takes observations {model.obs_shape}, the task gives {obs_shape}"
-        )
+    obs_fn = model_inputs(
+        model,
+        env,
+        task=getattr(cfg, "task", ""),
+        env_options=getattr(cfg, "env", {}),
+        frame_stack=int(getattr(cfg, "frame_stack", 1)),
+        where=str(model_dir),
+    )
     gamma = float(cfg.a2c.discount)
     reward_cfg = SubgoalRewardConfig(gamma=gamma, terminal_potential=terminal_potential, use_utility=use_utility)
-    reward_fn = make_subgoal_reward(reward_cfg, classifier=model.cfg, obs_shape=obs_shape, svdd=model.svdd_cfg)
+    reward_fn = make_subgoal_reward(
+        reward_cfg, classifier=model.cfg, obs_shape=model.obs_shape, svdd=model.svdd_cfg, obs_fn=obs_fn
+    )
     return reward_fn, reward_params_of(model, use_utility=use_utility)
+
+
+def model_inputs(
+    model: subgoals.SubgoalModel,
+    env: Any,
+    *,
+    task: str,
+    env_options: Any = None,
+    frame_stack: int = 1,
+    where: str = "the sub-goal model",
+) -> ObsTransform | None:
+    """How the reward feeds the unbatched ``env``'s observations (one frame: the training program gives the reward
+    the newest frame of a ``frame_stack``) to ``model``.
+
+    None: it reads them as they are (their shape is the model's: a state model on a state env, a pixel model on a
+    pixel env). The renderer of ``task`` (:func:`sgd_jax.data.observations.pixel_transform` with the run's
+    ``env_options``): a model trained on frames rendered from states (model.json ``obs.rendered_from``) on an env
+    that gives the task's states. Otherwise a ValueError naming both sides and the fix.
+    """
+    env_shape, want = tuple(obs_spec(env).shape), tuple(model.obs_shape)
+    if env_shape == want:
+        return None
+    kind = model.obs_type
+    sides = f"{where}: the sub-goal model takes observations {want} ({kind}), the task gives {env_shape}"
+    if frame_stack > 1:
+        sides += f" a frame (the reward reads the newest of the policy's {frame_stack} stacked frames)"
+        if want == (*env_shape[:-1], env_shape[-1] * frame_stack):
+            raise ValueError(f"{sides}: a model of stacked frames cannot shape it; train it on single frames")
+    if kind == "pixels" and len(env_shape) == 1:
+        if not model.rendered:
+            raise ValueError(
+                f"{sides}: the model saw a set's own frames, so the env must give them: --env.obs_type pixels"
+            )
+        observations.require_renderer(task)
+        obs_fn = observations.pixel_transform(task, env, env_options)
+        if obs_fn.stored_shape != env_shape or obs_fn.shape != want:
+            raise ValueError(f"{sides}: {task} renders {obs_fn.shape} frames from {obs_fn.stored_shape} states")
+        return obs_fn
+    if kind == "state" and len(env_shape) == 3:
+        raise ValueError(
+            f"{sides}: it was trained on states; train it on the frames with python -m sgd_jax.subgoals --obs pixels, "
+            "or run the env on states (--env.obs_type state)"
+        )
+    raise ValueError(sides)
 
 
 def subgoal(

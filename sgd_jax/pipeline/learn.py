@@ -77,6 +77,8 @@ class LearnConfig:
         common = {"task": self.task, "preset": self.preset, "env": dict(self.env), "seed": 0}
         svdd: Any = {} if "subgoal_svdd" in self.methods else False
         sub = {"preset": self.subgoal_preset or self.preset, "n_goals": self.n_goals, "svdd": svdd, "seed": 0}
+        if self.env.get("obs_type") == "pixels":  # the sub-goal model sees the frames the pixel policy sees
+            sub.update(obs="pixels", env=dict(self.env))
         out = {"subgoals": sub, "bc": {**common, "eval_episodes": self.eval_episodes}, "value": common}
         needed = stages.needed_kinds(self.methods)
         return {kind: s for kind, s in out.items() if kind in needed}

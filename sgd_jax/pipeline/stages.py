@@ -80,15 +80,17 @@ def _value(tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any],
 def _subgoals(
     tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any], resume: bool, progress: bool
 ) -> dict:
+    from sgd_jax.data import observations
     from sgd_jax.subgoals import svdd
     from sgd_jax.subgoals.config import SubgoalConfig
     from sgd_jax.subgoals.discover import discover
 
     cfg = SubgoalConfig.preset(s["preset"], n_goals=int(s["n_goals"]), **dict(s.get("subgoals", {})))
     svdd_cfg = None if s.get("svdd") is False else svdd.SVDDConfig.preset(s["preset"], **dict(s.get("svdd") or {}))
+    obs_fn = observations.for_set(tset, s.get("obs", "state"), s.get("env"))
     out = discover(
         tset, run, cfg, svdd_cfg, trajectories=path, preset=s["preset"], seed=int(s.get("seed", 0)), resume=resume,
-        progress=progress,
+        progress=progress, obs_fn=obs_fn,
     )  # fmt: skip
     return out["scores"]
 
@@ -132,7 +134,9 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
 #: kind -> builder `(set, its path, run dir, settings, resume, progress) -> summary`. Settings each kind reads:
 #: bc: task, preset, env, network, a2c, bc (BCConfig overrides), seed, eval_episodes; value: task, preset, env,
 #: value (ValueConfig overrides), discount, seed; subgoals: preset, n_goals, subgoals (SubgoalConfig overrides),
-#: svdd (SVDDConfig overrides, or false: no u_psi), seed.
+#: svdd (SVDDConfig overrides, or false: no u_psi), seed, obs ("pixels": learn from the frames rendered from the
+#: set's states, `sgd_jax.data.observations.for_set`; absent: "state") and env (the task options they are
+#: rendered with).
 KINDS: dict[str, Callable[..., dict]] = {"bc": _bc, "value": _value, "subgoals": _subgoals}
 #: RL method -> the stage whose directory its reward reads (its ``reward.model_dir``); a method not named here
 #: (``a2c``, ``sparse``, ``dense``) reads none. Every method also starts from the ``bc`` stage's policy.

@@ -19,7 +19,10 @@ moments (``optax.chain(optax.add_decayed_weights(wd), optax.adam(lr))``), i.e. L
 decoupled decay.
 
 One training loop: :func:`make_learner` returns a :class:`sgd_jax.loop.Learner` (see :mod:`.learner`).
-Observations are the states (or images) as stored in the trajectory set, standardised per feature by the set's mean
+With ``--obs pixels`` (ball_maze) pi_phi and u_psi see the frames the pixel env shows at the set's states, rendered on
+the device from the stored states minibatch by minibatch and chunk by chunk in the relabelling
+(:mod:`sgd_jax.data.observations`; ``SubgoalData.obs_fn``), and model.json records it (``obs``). Otherwise
+observations are the states (or images) as stored in the trajectory set, standardised per feature by the set's mean
 and standard deviation when ``SubgoalConfig.standardize`` is set (the ``default`` preset sets it, and ``bias``;
 states only; the statistics are saved with the model). Whoever evaluates pi_phi elsewhere (the shaped rewards) must
 feed the raw states and apply the model's statistics (:func:`standardize`), as

@@ -27,7 +27,7 @@ def relabel(
     Returns:
       (new state, this round's metrics: ``changed``, ``accuracy``, ``accuracy_new``, ``cost``, ``round``, ``done``).
     """
-    logits = predict_logits(state.params, network, data.obs, cfg.eval_batch)
+    logits = predict_logits(state.params, network, data.obs, cfg.eval_batch, data.obs_fn)
     alignment = dtw.alignment_batch(
         jax.nn.softmax(logits, axis=-1), data.lengths, method=cfg.dtw_method, unroll=cfg.dtw_unroll
     )

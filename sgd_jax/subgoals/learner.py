@@ -46,7 +46,8 @@ def _sgd_step(
     key, k_batch = jax.random.split(state.key)
     idx = jax.random.choice(k_batch, data.lengths.shape[0], (cfg.batch_size,), replace=False)
     grad_fn = jax.value_and_grad(loss_fn, has_aux=True)
-    (_, metrics), grads = grad_fn(state.params, network, data.obs[idx], state.labels[idx], data.mask[idx], cfg)
+    obs = data.inputs(data.obs[idx])  # rendered here, one minibatch at a time, with --obs pixels
+    (_, metrics), grads = grad_fn(state.params, network, obs, state.labels[idx], data.mask[idx], cfg)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
     return state.replace(step=state.step + 1, params=params, opt_state=opt_state, key=key), metrics
@@ -78,7 +79,7 @@ def init_state(
 ) -> SubgoalState:
     """A fresh run: initialised pi_phi, equipartition labels (``eq:initgoal``), empty history."""
     k_params, k_run = jax.random.split(raw_key(key))
-    params = network.init(k_params, data.obs[0, :1])
+    params = network.init(k_params, data.inputs(data.obs[0, :1]))
     return SubgoalState(
         step=jnp.int32(0),
         params=params,
@@ -115,7 +116,7 @@ def make_learner(data: SubgoalData, cfg: SubgoalConfig) -> Learner:
     relabel iteration and the run has not converged; ``should_stop``: ``step >= stop_at``. ``data`` is passed to the
     jitted functions as an argument (never baked in as a constant).
     """
-    network = make_network(cfg, data.obs.shape[2:])
+    network = make_network(cfg, data.input_shape)
     init_jit, chunk_jit, relabel_jit = _compiled(network, cfg)
 
     def init(key: jax.Array) -> SubgoalState:

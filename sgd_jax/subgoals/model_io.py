@@ -1,7 +1,10 @@
 """A trained sub-goal model on disk: ``model.json`` + ``model.msgpack`` (what :mod:`sgd_jax.methods.subgoal_rewards`
 loads).
 
-``model.json`` holds the format tag and version, the per-step observation shape, the classifier's
+``model.json`` holds the format tag and version, the per-step observation shape, what the observations are
+(``obs``: ``{"type": "state" | "pixels", "rendered_from": null | "state", ...}``, the latter with the task and env
+options the frames were rendered with, :meth:`sgd_jax.data.observations.ObsTransform.describe`; a model saved
+before ``obs`` existed reads as ``state``, or ``pixels`` for ``[H, W, C]`` shapes), the classifier's
 :class:`~sgd_jax.subgoals.config.SubgoalConfig`, the Deep SVDD config (or null) and its threshold ``delta``;
 ``model.msgpack`` the flax parameters (``classifier``: pi_phi's variables, ``svdd``: the
 :class:`~sgd_jax.subgoals.svdd.SVDDModel`'s state dict, when there is one; ``obs_norm``: ``{"mean", "std"}``, the
@@ -43,6 +46,10 @@ class SubgoalModel:
       svdd_cfg, svdd, delta: the Deep SVDD config, :class:`sgd_jax.subgoals.svdd.SVDDModel` and threshold, or None.
       obs_mean, obs_std: ``[*obs_shape]``: pi_phi sees ``(s - obs_mean) / obs_std``
         (:func:`sgd_jax.subgoals.networks.standardize`); None: the raw states.
+      obs: what the inputs of ``obs_shape`` are: ``{"type": "pixels", "rendered_from": "state", "task", "env",
+        "stored_shape", ...}`` for frames rendered from a set's states (``--obs pixels``), ``{"type": "state" |
+        "pixels", "rendered_from": None}`` for a set's own observations; None: read from ``obs_shape``
+        (:attr:`obs_type`).
     """
 
     cfg: SubgoalConfig
@@ -53,6 +60,23 @@ class SubgoalModel:
     delta: float | None = None
     obs_mean: Any = None
     obs_std: Any = None
+    obs: dict | None = None
+
+    @property
+    def obs_type(self) -> str:
+        """``"pixels"`` (images ``[H, W, C]``) or ``"state"``."""
+        if self.obs is not None:
+            return str(self.obs["type"])
+        return "pixels" if len(self.obs_shape) == 3 else "state"
+
+    @property
+    def rendered(self) -> bool:
+        """Whether the model was trained on frames rendered from a set's states (``--obs pixels``)."""
+        return self.obs is not None and self.obs.get("rendered_from") is not None
+
+    def describe_obs(self) -> dict:
+        """``obs``, or what ``obs_shape`` says when it is None."""
+        return dict(self.obs) if self.obs is not None else {"type": self.obs_type, "rendered_from": None}
 
 
 def save_model(run_dir: str | os.PathLike[str], model: SubgoalModel) -> Path:
@@ -62,6 +86,7 @@ def save_model(run_dir: str | os.PathLike[str], model: SubgoalModel) -> Path:
         "format": "sgd-jax-subgoal-model",
         "version": 1,
         "obs_shape": list(model.obs_shape),
+        "obs": model.describe_obs(),
         "subgoals": dataclasses.asdict(model.cfg),
         "delta": model.delta,
         "svdd": None if model.svdd_cfg is None else dataclasses.asdict(model.svdd_cfg),
@@ -123,7 +148,17 @@ def _model_of(meta: dict[str, Any], payload: dict[str, Any]) -> SubgoalModel:
         delta=None if delta is None else float(delta),
         obs_mean=None if norm is None else np.asarray(norm["mean"], np.float32),
         obs_std=None if norm is None else np.asarray(norm["std"], np.float32),
+        obs=_obs_of(meta.get("obs")),
     )
+
+
+def _obs_of(obs: Any) -> dict | None:
+    """model.json's ``obs`` (None where a model saved before it has none); a ValueError unless it names a type."""
+    if obs is None:
+        return None
+    if not isinstance(obs, dict) or obs.get("type") not in ("state", "pixels"):
+        raise ValueError(f"obs must be an object with type 'state' or 'pixels', got {obs!r}")
+    return dict(obs)
 
 
 def _shapes(tree: Any) -> list[tuple[str, tuple[int, ...]]]:

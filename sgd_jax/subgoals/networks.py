@@ -19,6 +19,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals.config import SubgoalConfig
 
 __all__ = [
@@ -155,6 +156,20 @@ def standardize(obs: jax.Array, mean: jax.Array | None, std: jax.Array | None) -
     return (jnp.asarray(obs, jnp.float32) - mean) / std
 
 
-def predict_logits(params: Any, network: SubgoalNet, obs: jax.Array, eval_batch: int = 32) -> jax.Array:
-    """Logits ``[N, T, n_g]`` of ``obs`` ``[N, T, *obs_shape]``, ``eval_batch`` trajectories per forward pass."""
-    return jax.lax.map(lambda o: network.apply(params, o)[0], obs, batch_size=min(eval_batch, obs.shape[0]))
+def predict_logits(
+    params: Any, network: SubgoalNet, obs: jax.Array, eval_batch: int = 32, obs_fn: ObsTransform | None = None
+) -> jax.Array:
+    """Logits ``[N, T, n_g]`` of ``obs`` ``[N, T, *obs_shape]``, ``eval_batch`` trajectories per forward pass.
+
+    With ``obs_fn`` (:class:`sgd_jax.data.observations.ObsTransform`), ``obs`` is ``[N, T, *stored_shape]`` and
+    pi_phi sees ``obs_fn(obs)``, rendered ``obs_fn.frames_per_pass`` steps at a time (padding included), whatever
+    the trajectories' lengths.
+    """
+    if obs_fn is None:
+        return jax.lax.map(lambda o: network.apply(params, o)[0], obs, batch_size=min(eval_batch, obs.shape[0]))
+    n, t = obs.shape[:2]
+    flat = obs.reshape((n * t, *obs.shape[2:]))
+    logits = jax.lax.map(
+        lambda o: network.apply(params, obs_fn(o))[0], flat, batch_size=min(obs_fn.rows_per_pass, n * t)
+    )
+    return logits.reshape((n, t, -1))

@@ -39,10 +39,9 @@ def write_outputs(
 ) -> dict[str, Any]:
     """Writes labels.npy, predictions.npy (``[sum T]`` int32, like the set's fields), history.json, scores.json and
     subgoals.png (if the set has ``xy``). Returns the scores, with ``plot`` set to the PNG path or None."""
-    network = make_network(cfg, data.obs.shape[2:])
-    logits = jax.jit(functools.partial(predict_logits, network=network, eval_batch=cfg.eval_batch))(
-        state.params, obs=data.obs
-    )
+    network = make_network(cfg, data.input_shape)
+    predict = functools.partial(predict_logits, network=network, eval_batch=cfg.eval_batch, obs_fn=data.obs_fn)
+    logits = jax.jit(predict)(state.params, obs=data.obs)
     mask = np.asarray(data.mask)
     labels, pred = np.asarray(state.labels), np.asarray(jnp.argmax(logits, axis=-1)).astype(np.int32)
     truth_field = next((f for f in ("ring", "region") if f in tset.fields), None)

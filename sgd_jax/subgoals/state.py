@@ -11,6 +11,7 @@ import numpy as np
 from flax import struct
 
 from sgd_jax import data as tj
+from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals.config import SubgoalConfig
 from sgd_jax.subgoals.networks import is_image, standardize
 
@@ -22,9 +23,12 @@ class SubgoalData:
     """The padded trajectory set, held on device.
 
     Attributes:
-      obs: ``[N, T_max, *obs_shape]``, the classifier's inputs: the set's states, standardised by ``obs_mean`` and
-        ``obs_std`` when they are set (zeros on padding). mask: bool ``[N, T_max]``. lengths: int32 ``[N]``.
+      obs: ``[N, T_max, *stored_shape]``: the set's states, standardised by ``obs_mean`` and ``obs_std`` when they
+        are set (zeros on padding); the classifier's inputs are ``inputs(obs)``. mask: bool ``[N, T_max]``.
+        lengths: int32 ``[N]``.
       obs_mean, obs_std: float32 ``[*obs_shape]``, the standardisation (``SubgoalConfig.standardize``), or None.
+      obs_fn: the :class:`sgd_jax.data.observations.ObsTransform` that renders the classifier's inputs from ``obs``
+        on the device, batch by batch (``--obs pixels``), or None (the stored observations are the inputs). Static.
     """
 
     obs: jax.Array
@@ -32,6 +36,16 @@ class SubgoalData:
     lengths: jax.Array
     obs_mean: jax.Array | None = None
     obs_std: jax.Array | None = None
+    obs_fn: ObsTransform | None = struct.field(pytree_node=False, default=None)
+
+    @property
+    def input_shape(self) -> tuple[int, ...]:
+        """One classifier input's shape: ``obs_fn.shape``, or the stored one."""
+        return tuple(self.obs.shape[2:]) if self.obs_fn is None else self.obs_fn.shape
+
+    def inputs(self, obs: jax.Array) -> jax.Array:
+        """The classifier's inputs ``[..., *input_shape]`` of stored ``obs`` ``[..., *stored_shape]``."""
+        return obs if self.obs_fn is None else self.obs_fn(obs)
 
 
 @struct.dataclass
@@ -87,12 +101,14 @@ class SubgoalState:
     history: RelabelHistory
 
 
-def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig) -> SubgoalData:
-    """Validates ``tset`` for sub-goal learning and pads its ``obs`` onto the device.
+def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig, obs_fn: ObsTransform | None = None) -> SubgoalData:
+    """Validates ``tset`` for sub-goal learning and pads its ``obs`` onto the device (``obs_fn``: what renders the
+    classifier's inputs from them, :class:`SubgoalData`; None: the stored observations are the inputs).
 
     Raises:
       ValueError: an empty set, a trajectory shorter than ``n_goals`` (naming it), non-finite states (naming the
-        trajectory and step), fewer trajectories than ``batch_size``, or observations the network cannot take.
+        trajectory and step), fewer trajectories than ``batch_size``, stored observations ``obs_fn`` does not take,
+        or inputs the network cannot take.
     """
     n = tset.num_trajectories
     if n == 0 or tset.total_steps == 0:
@@ -108,7 +124,12 @@ def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig) -> SubgoalData:
     if n < cfg.batch_size:
         raise ValueError(f"the set has {n} trajectories, fewer than batch_size = {cfg.batch_size}")
     obs = tset.fields["obs"]
-    is_image(obs.shape[1:], cfg.network)
+    if obs_fn is not None and tuple(obs.shape[1:]) != obs_fn.stored_shape:
+        raise ValueError(
+            f"the set's observations are {tuple(obs.shape[1:])}; {obs_fn.kind} of {obs_fn.task} renders its states "
+            f"{obs_fn.stored_shape}"
+        )
+    is_image(obs.shape[1:] if obs_fn is None else obs_fn.shape, cfg.network)
     if obs.dtype.kind == "f":
         finite = np.isfinite(obs.reshape(obs.shape[0], -1)).all(axis=1)
         if not finite.all():
@@ -118,10 +139,11 @@ def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig) -> SubgoalData:
     batch = tj.padded(tset, fields=["obs"])
     obs, mask = jnp.asarray(batch.data["obs"]), jnp.asarray(batch.mask)
     mean = std = None
-    if cfg.standardize and not is_image(obs.shape[2:], cfg.network):
+    if cfg.standardize and obs_fn is None and not is_image(obs.shape[2:], cfg.network):
         mean, std = obs_statistics(tset.fields["obs"])
         obs = jnp.where(mask.reshape(*mask.shape, *(1,) * (obs.ndim - 2)), standardize(obs, mean, std), 0.0)
-    return SubgoalData(obs=obs, mask=mask, lengths=jnp.asarray(batch.lengths, jnp.int32), obs_mean=mean, obs_std=std)
+    lengths = jnp.asarray(batch.lengths, jnp.int32)
+    return SubgoalData(obs=obs, mask=mask, lengths=lengths, obs_mean=mean, obs_std=std, obs_fn=obs_fn)
 
 
 def obs_statistics(states: np.ndarray) -> tuple[jax.Array, jax.Array]:

@@ -23,6 +23,12 @@ training states' mean and standard deviation, fixed, part of :class:`SVDDModel`.
 homogeneous, so a standardised input at the data's mean maps to ``f = 0``, at distance ``||c||`` from ``c``: fine for
 data that does not surround its own mean, e.g. paths, but worth knowing.)
 
+Rendered observations: every function that takes the training states takes an ``obs_fn``
+(:class:`sgd_jax.data.observations.ObsTransform`, or None): the states stay as the set stores them (``[S, 6]`` for
+ball_maze) and each minibatch, and each ``eval_batch`` of the whole-set scores, is rendered on the device before f_psi
+sees it (``--obs pixels``); f_psi, c, ``mean`` and ``std`` are those of the rendered frames, so the saved model scores
+the env's own frames. ``standardize`` is refused there (the moments of every rendered frame are not computed).
+
 Importing this module does nothing.
 """
 
@@ -45,6 +51,7 @@ from sgd_jax import data as tj
 from sgd_jax import loop
 from sgd_jax.core import config as core_config
 from sgd_jax.core.keys import raw_key
+from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals.networks import ConvTorso, MLPTorso, is_image, normalized_gaussian
 from sgd_jax.subgoals.training import host_loop_chunk, l2_adam, uses_host_loop
 
@@ -176,9 +183,22 @@ def score(model: SVDDModel, network: SVDDNet, obs: jax.Array) -> jax.Array:
     return jnp.sum(jnp.square(f - model.center), axis=-1)
 
 
-def score_all(model: SVDDModel, network: SVDDNet, states: jax.Array, eval_batch: int) -> jax.Array:
-    """Scores ``[S]`` of ``states`` ``[S, *obs_shape]``, ``eval_batch`` states per forward pass."""
-    return jax.lax.map(lambda s: score(model, network, s), states, batch_size=min(eval_batch, states.shape[0]))
+def _inputs(states: jax.Array, obs_fn: ObsTransform | None) -> jax.Array:
+    """f_psi's inputs of stored ``states`` ``[..., *stored_shape]``: ``obs_fn`` of them, or themselves."""
+    return states if obs_fn is None else obs_fn(states)
+
+
+def _per_pass(eval_batch: int, obs_fn: ObsTransform | None) -> int:
+    return eval_batch if obs_fn is None else min(eval_batch, obs_fn.rows_per_pass)
+
+
+def score_all(
+    model: SVDDModel, network: SVDDNet, states: jax.Array, eval_batch: int, obs_fn: ObsTransform | None = None
+) -> jax.Array:
+    """Scores ``[S]`` of ``states`` ``[S, *stored_shape]`` (rendered by ``obs_fn`` where given), ``eval_batch``
+    states per forward pass (at most ``obs_fn.rows_per_pass``)."""
+    batch = min(_per_pass(eval_batch, obs_fn), states.shape[0])
+    return jax.lax.map(lambda s: score(model, network, _inputs(s, obs_fn)), states, batch_size=batch)
 
 
 def center_from_outputs(outputs: jax.Array, eps: float) -> jax.Array:
@@ -213,14 +233,22 @@ def make_optimizer(cfg: SVDDConfig) -> optax.GradientTransformation:
     return l2_adam(cfg.learning_rate, cfg.weight_decay)
 
 
-def prepare_states(tset: tj.TrajectorySet, cfg: SVDDConfig | None = None) -> jax.Array:
-    """The set's states ``[S, *obs_shape]`` on device (validated: non-empty, finite, and with ``cfg``, taken by its
-    network: :func:`sgd_jax.subgoals.networks.is_image`)."""
+def prepare_states(
+    tset: tj.TrajectorySet, cfg: SVDDConfig | None = None, obs_fn: ObsTransform | None = None
+) -> jax.Array:
+    """The set's states ``[S, *stored_shape]`` on device (validated: non-empty, finite, and with ``cfg``, taken by its
+    network, rendered by ``obs_fn`` where given: :func:`sgd_jax.subgoals.networks.is_image`)."""
     if tset.num_trajectories == 0 or tset.total_steps == 0:
         raise ValueError("empty trajectory set: no states to fit the one-class model to")
     obs = np.asarray(tset.fields["obs"])
+    if obs_fn is not None and tuple(obs.shape[1:]) != obs_fn.stored_shape:
+        raise ValueError(
+            f"the set's observations are {tuple(obs.shape[1:])}, {obs_fn.kind} renders {obs_fn.stored_shape}"
+        )
     if cfg is not None:
-        is_image(obs.shape[1:], cfg.network)
+        is_image(obs.shape[1:] if obs_fn is None else obs_fn.shape, cfg.network)
+        if cfg.standardize and obs_fn is not None:
+            raise ValueError("svdd.standardize takes the stored observations as they are; not with --obs pixels")
     if obs.dtype.kind == "f" and not np.isfinite(obs).all():
         row = int(np.argmin(np.isfinite(obs.reshape(obs.shape[0], -1)).all(axis=1)))
         raise ValueError(f"non-finite (NaN or inf) state at row {row} of the set's concatenated obs")
@@ -228,76 +256,105 @@ def prepare_states(tset: tj.TrajectorySet, cfg: SVDDConfig | None = None) -> jax
 
 
 def init_state(
-    key: jax.Array, states: jax.Array, *, network: SVDDNet, optimizer: optax.GradientTransformation, cfg: SVDDConfig
+    key: jax.Array,
+    states: jax.Array,
+    *,
+    network: SVDDNet,
+    optimizer: optax.GradientTransformation,
+    cfg: SVDDConfig,
+    obs_fn: ObsTransform | None = None,
 ) -> SVDDState:
-    """Initial f_psi; c from its outputs on all ``states`` ``[S, *obs_shape]``; delta at initialisation."""
+    """Initial f_psi; c from its outputs on all ``states`` ``[S, *stored_shape]`` (rendered by ``obs_fn`` where
+    given); delta at initialisation."""
     k_params, k_run = jax.random.split(raw_key(key))
-    obs_shape = states.shape[1:]
-    if cfg.standardize:
+    obs_shape = states.shape[1:] if obs_fn is None else obs_fn.shape
+    if cfg.standardize and obs_fn is None:
         mean = jnp.mean(states, axis=0)
         std = jnp.std(states, axis=0)
         std = jnp.where(std > 1e-6, std, 1.0)
     else:
         mean, std = jnp.zeros(obs_shape, jnp.float32), jnp.ones(obs_shape, jnp.float32)
-    params = network.init(k_params, states[:1])
+    params = network.init(k_params, _inputs(states[:1], obs_fn))
     model = SVDDModel(params=params, center=jnp.zeros((cfg.rep_dim,), jnp.float32), mean=mean, std=std)
     outputs = jax.lax.map(
-        lambda s: network.apply(params, (s - mean) / std), states, batch_size=min(cfg.eval_batch, states.shape[0])
+        lambda s: network.apply(params, (_inputs(s, obs_fn) - mean) / std),
+        states,
+        batch_size=min(_per_pass(cfg.eval_batch, obs_fn), states.shape[0]),
     )
     model = model.replace(center=center_from_outputs(outputs, cfg.center_eps))
-    delta = jnp.quantile(score_all(model, network, states, cfg.eval_batch), cfg.quantile)
+    delta = jnp.quantile(score_all(model, network, states, cfg.eval_batch, obs_fn), cfg.quantile)
     return SVDDState(
         step=jnp.int32(0), model=model, opt_state=optimizer.init(params), key=k_run, delta=delta.astype(jnp.float32)
     )
 
 
 def _sgd_step(
-    state: SVDDState, states: jax.Array, network: SVDDNet, optimizer: optax.GradientTransformation, cfg: SVDDConfig
+    state: SVDDState,
+    states: jax.Array,
+    network: SVDDNet,
+    optimizer: optax.GradientTransformation,
+    cfg: SVDDConfig,
+    obs_fn: ObsTransform | None = None,
 ) -> tuple[SVDDState, jax.Array]:
     key, k_batch = jax.random.split(state.key)
     idx = jax.random.randint(k_batch, (cfg.batch_size,), 0, states.shape[0])
-    loss, grads = jax.value_and_grad(svdd_loss)(state.model.params, state.model, network, states[idx])
+    batch = _inputs(states[idx], obs_fn)
+    loss, grads = jax.value_and_grad(svdd_loss)(state.model.params, state.model, network, batch)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.model.params)
     model = state.model.replace(params=optax.apply_updates(state.model.params, updates))
     return state.replace(step=state.step + 1, model=model, opt_state=opt_state, key=key), loss
 
 
 def _finish_chunk(
-    state: SVDDState, losses: jax.Array, states: jax.Array, *, network: SVDDNet, cfg: SVDDConfig
+    state: SVDDState,
+    losses: jax.Array,
+    states: jax.Array,
+    *,
+    network: SVDDNet,
+    cfg: SVDDConfig,
+    obs_fn: ObsTransform | None = None,
 ) -> tuple[SVDDState, dict[str, jax.Array]]:
     """delta recomputed over all ``states``; the chunk's metrics (``loss`` ``[K]``, ``delta``, ``score_mean``)."""
-    scores = score_all(state.model, network, states, cfg.eval_batch)
+    scores = score_all(state.model, network, states, cfg.eval_batch, obs_fn)
     delta = jnp.quantile(scores, cfg.quantile).astype(jnp.float32)
     return state.replace(delta=delta), {"loss": losses, "delta": delta, "score_mean": jnp.mean(scores)}
 
 
 def train_chunk(
-    state: SVDDState, states: jax.Array, *, network: SVDDNet, optimizer: optax.GradientTransformation, cfg: SVDDConfig
+    state: SVDDState,
+    states: jax.Array,
+    *,
+    network: SVDDNet,
+    optimizer: optax.GradientTransformation,
+    cfg: SVDDConfig,
+    obs_fn: ObsTransform | None = None,
 ) -> tuple[SVDDState, dict[str, jax.Array]]:
     """``iterations_per_chunk`` SGD iterations (``lax.scan``), then delta recomputed over all ``states``."""
 
     def body(carry: SVDDState, _: None) -> tuple[SVDDState, jax.Array]:
-        return _sgd_step(carry, states, network, optimizer, cfg)
+        return _sgd_step(carry, states, network, optimizer, cfg, obs_fn)
 
     state, losses = jax.lax.scan(body, state, None, length=cfg.iterations_per_chunk)
-    return _finish_chunk(state, losses, states, network=network, cfg=cfg)
+    return _finish_chunk(state, losses, states, network=network, cfg=cfg, obs_fn=obs_fn)
 
 
-def make_learner(states: jax.Array, cfg: SVDDConfig) -> loop.Learner:
-    """The Deep SVDD learner for the one training loop (:func:`sgd_jax.loop.run`); ``states`` ``[S, *obs_shape]``."""
-    network = make_network(cfg, states.shape[1:])
+def make_learner(states: jax.Array, cfg: SVDDConfig, obs_fn: ObsTransform | None = None) -> loop.Learner:
+    """The Deep SVDD learner for the one training loop (:func:`sgd_jax.loop.run`); ``states`` ``[S, *stored_shape]``,
+    f_psi's inputs ``obs_fn(states)`` where ``obs_fn`` is given."""
+    network = make_network(cfg, states.shape[1:] if obs_fn is None else obs_fn.shape)
     optimizer = make_optimizer(cfg)
-    init_jit = jax.jit(functools.partial(init_state, network=network, optimizer=optimizer, cfg=cfg))
+    fixed = {"network": network, "cfg": cfg, "obs_fn": obs_fn}
+    init_jit = jax.jit(functools.partial(init_state, optimizer=optimizer, **fixed))
     if uses_host_loop(cfg.host_loop, network.conv):  # (see SVDDConfig.host_loop)
-        step_jit = jax.jit(functools.partial(_sgd_step, network=network, optimizer=optimizer, cfg=cfg))
-        finish_jit = jax.jit(functools.partial(_finish_chunk, network=network, cfg=cfg))
+        step_jit = jax.jit(functools.partial(_sgd_step, optimizer=optimizer, **fixed))
+        finish_jit = jax.jit(functools.partial(_finish_chunk, **fixed))
         steps = host_loop_chunk(step_jit, cfg.iterations_per_chunk)
 
         def chunk_jit(state: SVDDState, states: jax.Array) -> tuple[SVDDState, dict[str, jax.Array]]:
             state, losses = steps(state, states)
             return finish_jit(state, losses, states)
     else:
-        chunk_jit = jax.jit(functools.partial(train_chunk, network=network, optimizer=optimizer, cfg=cfg))
+        chunk_jit = jax.jit(functools.partial(train_chunk, optimizer=optimizer, **fixed))
 
     def init(key: jax.Array) -> SVDDState:
         return init_jit(key, states)
@@ -318,15 +375,19 @@ def fit(
     resume: bool = False,
     seed: int = 0,
     progress: bool = True,
+    obs_fn: ObsTransform | None = None,
 ) -> SVDDState:
-    """Fits u_psi to ``states`` ``[S, *obs_shape]`` (:func:`prepare_states`) through :func:`sgd_jax.loop.run`.
+    """Fits u_psi to ``states`` ``[S, *stored_shape]`` (:func:`prepare_states`; rendered by ``obs_fn`` where given)
+    through :func:`sgd_jax.loop.run`.
 
     The one Deep SVDD training path: ``run_dir`` is a run directory of its own (``config.json`` holds the config,
-    the number of states and the seed).
+    the number of states, the seed and, with ``obs_fn``, what it renders).
     """
     config = {"svdd": dataclasses.asdict(cfg), "num_states": int(states.shape[0]), "seed": seed}
+    if obs_fn is not None:
+        config["obs"] = obs_fn.describe()
     result = loop.run(
-        make_learner(states, cfg),
+        make_learner(states, cfg, obs_fn),
         run_dir=run_dir,
         total_units=cfg.iterations,
         config=config,
@@ -345,6 +406,8 @@ def train(
     resume: bool = False,
     seed: int = 0,
     progress: bool = True,
+    obs_fn: ObsTransform | None = None,
 ) -> SVDDState:
     """Fits u_psi to ``tset``'s states: :func:`fit` of :func:`prepare_states` (a run directory of its own)."""
-    return fit(prepare_states(tset, cfg), cfg, run_dir=run_dir, resume=resume, seed=seed, progress=progress)
+    states = prepare_states(tset, cfg, obs_fn)
+    return fit(states, cfg, run_dir=run_dir, resume=resume, seed=seed, progress=progress, obs_fn=obs_fn)

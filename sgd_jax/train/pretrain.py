@@ -13,6 +13,11 @@ config.json, metrics.jsonl and checkpoints:
 
 The paper's "imitation alone reaches at most the expert" is read against the set's own success rate
 (`generator["success_rate"]`, reported beside it).
+
+Pixels: with the env's `obs_type="pixels"` (`--env.obs_type pixels`, or `--obs pixels`) and a set of the task's
+states, the policy clones from the frames its env would show at the set's states, rendered on the device batch by
+batch (`sgd_jax.data.observations.for_env`; `bc.BCData.obs_fn`); with `frame_stack` k, stacks of k of them, the
+trajectory's first frame repeated where t < k. eval.json's `data.obs` says which.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from sgd_jax import data, loop
 from sgd_jax.agents import bc
 from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.jsonable import jsonable
+from sgd_jax.data import observations
 from sgd_jax.train.config import RUN_LENGTH_FIELDS, TrainConfig, make_config
 from sgd_jax.train.episodes import summarise_eval
 from sgd_jax.train.evaluate import rollout_fn
@@ -42,19 +48,22 @@ from sgd_jax.train.tasks import make_env
 POLICY_NAME = "policy"
 
 
+def set_observations(tset: data.TrajectorySet, cfg: TrainConfig, env: Any) -> observations.ObsTransform | None:
+    """How the policy's observations come from `tset`'s: as stored (None), or rendered from its states when the env
+    shows frames (`sgd_jax.data.observations.for_env`); ValueError naming both sides otherwise."""
+    return observations.for_env(tset.fields["obs"].shape[1:], cfg.task, env, cfg.env)
+
+
 def check_set(tset: data.TrajectorySet, cfg: TrainConfig, env: Any, obs: jax.ShapeDtypeStruct) -> bool:
-    """ValueError naming both sides unless `tset` holds (observation, action) pairs of `cfg.task`'s env; returns
-    whether the actions are discrete."""
+    """ValueError naming both sides unless `tset` holds (observation, action) pairs of `cfg.task`'s env (`obs`: its
+    observation spec; a set of the task's states serves an env of frames, :func:`set_observations`); returns whether
+    the actions are discrete."""
     if tset.task != cfg.task:
         raise ValueError(f"the trajectory set is for task {tset.task!r}, not {cfg.task!r}")
     if "action" not in tset.fields:
         raise ValueError("behaviour cloning needs actions: the trajectory set has no 'action' field")
-    got = tuple(tset.fields["obs"].shape[1:])
-    if got != tuple(obs.shape):
-        raise ValueError(
-            f"the set's observations are {got}, the task's env gives {tuple(obs.shape)} (set the env's options "
-            f"with --env.FIELD, e.g. --env.obs_type state)"
-        )
+    if tuple(tset.fields["obs"].shape[1:]) != tuple(obs.shape):
+        set_observations(tset, cfg, env)
     actions = np.asarray(tset.fields["action"])
     num_actions = getattr(env, "num_actions", None)
     if num_actions is not None:
@@ -107,6 +116,7 @@ def pretrain(
     env = make_env(cfg.task, cfg.env)
     network, _ = policy_network(cfg, env)
     discrete = check_set(tset, cfg, env, obs_spec(env))  # the set holds single frames; BC stacks them
+    obs_fn = set_observations(tset, cfg, env)  # None, or the frames rendered from the set's states
     train_split, val_split, info = bc.prepare(
         tset,
         discrete=discrete,
@@ -115,6 +125,7 @@ def pretrain(
         cfg=bc_cfg,
         seed=seed,
         frame_stack=cfg.frame_stack,
+        obs_fn=obs_fn,
     )
     learner = bc.make_learner(train_split, val_split, network=network, a2c_cfg=cfg.a2c, cfg=bc_cfg)
     source = {"path": str(Path(trajectories).absolute()), "fingerprint": data.fingerprint(tset)}

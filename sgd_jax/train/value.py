@@ -13,7 +13,10 @@ failure), and writes into the run directory, beside the loop's config.json, metr
                                 from the start (`sgd_jax.agents.value.error_by_step`), and the training split's
                                 error at its first states beside it
 
-gamma is the RL run's `a2c.discount`: the preset's (0.99) unless `discount` is given.
+gamma is the RL run's `a2c.discount`: the preset's (0.99) unless `discount` is given. With the env's
+`obs_type="pixels"` (`--env.obs_type pixels`, or `--obs pixels`) and a set of the task's states, V_hat learns from
+the frames the env would show at the set's states, rendered on the device batch by batch
+(`sgd_jax.data.observations.for_env`); value.json's `meta.obs` and eval.json's `data.obs` say so.
 """
 
 from __future__ import annotations
@@ -32,20 +35,27 @@ from sgd_jax.agents import value
 from sgd_jax.agents.value_model import ValueModel, save_model
 from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.jsonable import jsonable
+from sgd_jax.data import observations
 from sgd_jax.train.config import make_config
 from sgd_jax.train.tasks import make_env
 
 
-def check_set(tset: data.TrajectorySet, task: str, obs: jax.ShapeDtypeStruct) -> None:
-    """ValueError naming both sides unless `tset` holds `task`'s observations."""
+def check_set(
+    tset: data.TrajectorySet, task: str, obs: jax.ShapeDtypeStruct, env: Any = None, env_options: dict | None = None
+) -> observations.ObsTransform | None:
+    """ValueError naming both sides unless `tset` holds `task`'s observations (`obs`: the env's spec) or, with the
+    unbatched `env`, states its frames can be rendered from (returned: `sgd_jax.data.observations.for_env`)."""
     if tset.task != task:
         raise ValueError(f"the trajectory set is for task {tset.task!r}, not {task!r}")
     got = tuple(tset.fields["obs"].shape[1:])
-    if got != tuple(obs.shape):
+    if got == tuple(obs.shape):
+        return None
+    if env is None:
         raise ValueError(
             f"the set's observations are {got}, the task's env gives {tuple(obs.shape)} (set the env's options "
             f"with --env.FIELD, e.g. --env.obs_type state)"
         )
+    return observations.for_env(got, task, env, env_options)
 
 
 def fit_value(
@@ -68,10 +78,11 @@ def fit_value(
     gamma = float(cfg.a2c.discount if discount is None else discount)
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"discount must be in [0, 1], got {gamma}")
-    obs = obs_spec(make_env(cfg.task, cfg.env))
+    task_env = make_env(cfg.task, cfg.env)
+    obs = obs_spec(task_env)
     tset = data.load(trajectories)
-    check_set(tset, cfg.task, obs)
-    train_split, val_split, info = value.prepare(tset, discount=gamma, cfg=value_cfg, seed=seed)
+    obs_fn = check_set(tset, cfg.task, obs, task_env, cfg.env)
+    train_split, val_split, info = value.prepare(tset, discount=gamma, cfg=value_cfg, seed=seed, obs_fn=obs_fn)
     network = value.make_network(value_cfg, tuple(obs.shape))
     learner = value.make_learner(train_split, val_split, network=network, cfg=value_cfg)
     source = {"path": str(Path(trajectories).absolute()), "fingerprint": data.fingerprint(tset)}
@@ -106,7 +117,7 @@ def _finish(
     state = jax.device_get(result.state)
 
     def errors(split: value.ValueData) -> dict[str, Any]:
-        prediction = value.predict(network, state.best_params, state.obs_stats, split.obs, value_cfg)
+        prediction = value.predict(network, state.best_params, state.obs_stats, split.obs, value_cfg, split.obs_fn)
         return value.error_by_step(prediction, split.target, split.step)
 
     held_out = errors(splits["val"])
@@ -121,7 +132,12 @@ def _finish(
         "held_out": held_out,
         "train_start": errors(splits["train"])["start"],
     }
-    meta = {"run_dir": str(Path(result.run_dir).absolute()), "trajectories": source, "held_out": held_out}
+    meta = {
+        "run_dir": str(Path(result.run_dir).absolute()),
+        "trajectories": source,
+        "held_out": held_out,
+        "obs": info["obs"],
+    }
     model = ValueModel(
         cfg=value_cfg,
         task=task,
