@@ -113,6 +113,7 @@ def test_bc_reaches_the_scripted_expert(tmp_path, discrete):
     env = {"discrete": discrete}
     summary = pretrain("point_mass", sets, tmp_path / "bc", preset="tiny", env=env, progress=False, eval_episodes=32)
     assert summary["eval"]["success_rate"] >= 0.9, summary["eval"]  # the expert succeeds every time
+    assert 0.0 <= summary["eval_sampled"]["success_rate"] <= 1.0 and summary["eval_sampled"]["episodes"] == 32
     lines = [json.loads(line) for line in (tmp_path / "bc" / "metrics.jsonl").read_text().splitlines()]
     assert lines[-1]["val/best_loss"] < lines[0]["val/loss"]  # the held-out loss fell
     assert summary["data"]["trajectories"] == {"train": 22, "val": 2}

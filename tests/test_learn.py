@@ -23,6 +23,7 @@ def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
     assert learn_cli.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["stages"]) == {"subgoals", "bc"} and out["complete"]
+    assert 0.0 <= out["bc"]["sampled"]["success_rate"] <= 1.0  # BC's sampled actions, as RL starts from them
     assert set(out["methods"]) == {"subgoal_svdd", "a2c"}
     for entry in out["methods"].values():
         assert entry["ran"] and entry["units"] == 800 and len(entry["eval"]["per_seed"]) == 2

@@ -69,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     out = learn(cfg, args.run_dir, resume=args.resume, progress=not args.quiet)
     print(json.dumps(out, indent=2))
-    print(f"BC policy: success rate {out['bc']['success_rate']:.2f}", file=sys.stderr)
+    bc = out["bc"]
+    sampled = f" (sampled actions {bc['sampled']['success_rate']:.2f})" if "sampled" in bc else ""
+    print(f"BC policy: success rate {bc['success_rate']:.2f}{sampled}", file=sys.stderr)
     for method, entry in out["methods"].items():
         print(_line(method, entry), file=sys.stderr)
     print(f"artifacts: {args.run_dir} (summary.json, stages/, rl-*/)", file=sys.stderr)

@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
                 "best_val_loss": summary["best_val_loss"],
                 "action_components_at_clip": summary["data"]["action_components_at_clip"],
                 **{k: evaluation[k] for k in ("success_rate", "episode_length", "discounted_return", "episodes")},
+                "sampled_success_rate": summary["eval_sampled"]["success_rate"],
                 "expert_success_rate": summary["expert"]["success_rate"],
             }
         ),

@@ -174,6 +174,8 @@ def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = F
     out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "stages": {}, "methods": {}}
     out["stages"] = {k: {"path": str(v.path), "seconds_this_call": times[k]} for k, v in st.items()}
     out["bc"] = {k: st["bc"].summary["eval"][k] for k in curves.METRICS}
+    if "eval_sampled" in st["bc"].summary:  # a BC stage built before BC evaluated its sampled actions has none
+        out["bc"]["sampled"] = {k: st["bc"].summary["eval_sampled"][k] for k in curves.METRICS}
     for j, method in enumerate(cfg.methods, len(settings) + 1):
         _say(f"stage {j}/{n}: RL, {method}", progress)
         rl_dir = run_dir / f"rl-{method}"

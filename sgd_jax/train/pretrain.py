@@ -9,7 +9,8 @@ config.json, metrics.jsonl and checkpoints:
     policy.msgpack, policy.json   the best held-out policy in the exported-policy format (`sgd_jax.train.policy`):
                                   `python -m sgd_jax.train ... --init-policy RUN` starts RL from it
     eval.json                     the cloned policy's own success rate, episode length and discounted sparse return
-                                  over `eval_episodes` episodes from fresh starts (its deterministic mode)
+                                  over `eval_episodes` episodes from fresh starts: its deterministic mode (`eval`)
+                                  and its sampled actions (`eval_sampled`, as RL starts acting from it)
 
 The paper's "imitation alone reaches at most the expert" is read against the set's own success rate
 (`generator["success_rate"]`, reported beside it).
@@ -82,10 +83,13 @@ def check_set(tset: data.TrajectorySet, cfg: TrainConfig, env: Any, obs: jax.Sha
     return False
 
 
-def evaluate_policy(cfg: TrainConfig, params: Any, obs_stats: Any, episodes: int, seed: int) -> dict[str, float]:
-    """`episodes` deterministic episodes of a policy from fresh starts: success rate, lengths, returns."""
+def evaluate_policy(
+    cfg: TrainConfig, params: Any, obs_stats: Any, episodes: int, seed: int, *, deterministic: bool = True
+) -> dict[str, float]:
+    """`episodes` episodes of a policy from fresh starts, its mode (`deterministic`) or its sampled actions: success
+    rate, lengths, returns."""
     fns, _ = build(dataclasses.replace(cfg, init_policy=""))
-    roll = rollout_fn(fns, episodes)
+    roll = rollout_fn(fns, episodes, deterministic=deterministic)
     batch = jax.tree.map(lambda x: jax.numpy.asarray(x)[None], (params, obs_stats))
     keys = jax.random.split(jax.random.PRNGKey(seed + 7919), 1)
     return summarise_eval(roll(batch[0], batch[1], keys))
@@ -148,6 +152,7 @@ def _finish(result: loop.RunResult, cfg: TrainConfig, tset: Any, source: dict, i
     """Exports the best held-out policy, evaluates it, writes eval.json; returns the summary."""
     state = jax.device_get(result.state)
     evaluation = evaluate_policy(cfg, state.best_params, state.obs_stats, cfg.eval_episodes, seed)
+    sampled = evaluate_policy(cfg, state.best_params, state.obs_stats, cfg.eval_episodes, seed, deterministic=False)
     summary = {
         "task": cfg.task,
         "trajectories": source,
@@ -158,6 +163,7 @@ def _finish(result: loop.RunResult, cfg: TrainConfig, tset: Any, source: dict, i
         "expert": {k: tset.generator.get(k) for k in ("success_rate", "mean_length", "policy_success_rate")},
         "discount": cfg.a2c.discount,
         "eval": evaluation,
+        "eval_sampled": sampled,
     }
     meta = {"kind": "bc", "run_dir": str(Path(result.run_dir).absolute()), **jsonable(summary)}
     path = save_policy(
