@@ -305,6 +305,12 @@ class BallMaze(MjxTask):
         patch = self._shade(background, xs[None, :], ys[:, None], ball_xy)
         return jax.lax.dynamic_update_slice(jp.asarray(self.background), patch, (r0, c0, 0))
 
+    def render_state_obs(self, obs: jax.Array) -> jax.Array:
+        """The frame the ``obs_type="pixels"`` env shows where the ``obs_type="state"`` env observes ``obs``
+        ``[len(OBS_NAMES)]`` (x, y, vx, vy, tilt_x, tilt_y; the frame depends on x, y alone): uint8 ``[S, S, 3]``.
+        Pure and vmappable: learners render a state set's frames with it (``sgd_jax.data.observations``)."""
+        return self.render_pixels(obs[..., :2])
+
     def _shade(self, background: jax.Array, px: jax.Array, py: jax.Array, ball_xy: jax.Array) -> jax.Array:
         """Composites the ball over `background` `[H, W, 3]` (float32) at pixel centres `px`, `py` (m) -> uint8."""
         d2 = jp.square(px - ball_xy[0]) + jp.square(py - ball_xy[1])  # [H, W] m^2

@@ -18,7 +18,7 @@ and no format version, and is as fast as reading stored frames would be.
 
 Which tasks can render is :data:`RENDERERS` (a plain dict: ``task -> renderer(env) -> (state_shape, frame_fn)``,
 ``frame_fn`` mapping one stored state to one frame, pure and vmappable); ball_maze renders
-``BallMaze.render_pixels(obs[:2])`` (its states are x, y, vx, vy, tilt_x, tilt_y, board frame: the frame is a
+``BallMaze.render_state_obs(obs)`` (its states are x, y, vx, vy, tilt_x, tilt_y, board frame: the frame is a
 function of the ball's x, y alone), exactly the frame its ``obs_type="pixels"`` env gives at that state.
 :func:`for_env` is what every learner asks: given the set's stored per-step shape and the env whose observations
 the learner must take, no transform (they agree), the renderer (the env gives frames, the set holds the task's
@@ -62,9 +62,9 @@ FRAMES_PER_PASS = 2048
 
 
 def _ball_maze(env: Any) -> tuple[tuple[int, ...], Callable[[jax.Array], jax.Array]]:
-    from envs_mjx.board import OBS_NAMES  # ("x", "y", "vx", "vy", "tilt_x", "tilt_y"): the frame needs x, y
+    from envs_mjx.board import OBS_NAMES  # ("x", "y", "vx", "vy", "tilt_x", "tilt_y")
 
-    return (len(OBS_NAMES),), lambda obs: env.render_pixels(obs[:2])
+    return (len(OBS_NAMES),), env.render_state_obs
 
 
 #: task -> ``renderer(env) -> (state_shape, frame_fn)``: ``frame_fn`` maps one stored state ``[*state_shape]`` to the
