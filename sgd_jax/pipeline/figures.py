@@ -209,13 +209,19 @@ def final_distribution(run: Path, key: str, episodes: int, values: list[int]) ->
     ckpt = run / "checkpoints"
     if not ckpt.is_dir() or not any(ckpt.iterdir()):
         return None
-    cfg, fns, state, step = evaluate.load_run(run, user="the figure runner")
+    _, checkpointer = evaluate.open_training_run(run, user="the figure runner")
+    try:
+        latest = evaluate.resolve_step(checkpointer, None)
+    finally:
+        checkpointer.close()
     cache = run / f"final_{key}.json"
     if cache.is_file():
         cached = json.loads(cache.read_text())
-        if cached.get("step") == step and cached.get("episodes") == episodes:
+        if cached.get("step") == latest and cached.get("episodes") == episodes:
             return cached
     import jax
+
+    cfg, fns, state, step = evaluate.load_run(run, latest, user="the figure runner")
 
     keys = jax.random.split(jax.random.PRNGKey(cfg.seed + 104729), cfg.seeds)
     result = jax.device_get(evaluate.rollout_fn(fns, episodes)(state.params, state.obs_stats, keys))
@@ -315,6 +321,7 @@ def parse(fig: Figure, argv: list[str] | None) -> argparse.Namespace:
     add_common_args(p, list(fig.panels), list(fig.default_tasks))
     add_run_args(p, set_help=f"another set: KEY one of {sorted(fig.sets)}", set_metavar="KEY=DIR")
     add_mode_args(p, "TASK/CURVE")
+    p.add_argument("--list-curves", action="store_true", help="print the TASK/CURVE of each curve of --tasks, exit")
     return p.parse_args(argv)
 
 
@@ -345,6 +352,9 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
 
     args = parse(fig, argv)
     _check(fig, args)
+    if args.list_curves:
+        print("\n".join(f"{t}/{c}" for t in args.tasks for c in fig.panels[t]))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     budget = budgets(args, {t: BUDGETS[t] for t in fig.panels})
@@ -356,16 +366,23 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
     if not args.plot_only:
         for task in args.tasks:
             for name, c in fig.panels[task].items():
+                if args.only is not None and f"{task}/{name}" not in args.only:
+                    continue  # another process's curve: its stages are its own (one process per stage at a time)
                 st = ensure_stages(args, f"{task}/{name}", set_dirs[c.set], _panel_stages(fig, args, task, name, c),
                                    tset=tsets[c.set])  # fmt: skip
-                if args.stages_only or (args.only is not None and f"{task}/{name}" not in args.only):
+                if args.stages_only:
+                    continue
+                if "bc" not in st or (stages.METHOD_STAGE.get(c.method) and "model" not in st):
+                    print(f"[{task}/{name}] not trained: --kinds left out a stage it needs", flush=True)
                     continue
                 model = st["model"].path if "model" in st else None
                 cfg = curve_config(args, task, c.method, budget[task], fig.env[task], st["bc"].path, model)
                 run_curve(out / "curves" / f"{task}-{name}", f"{task}/{name}", cfg)
     if args.stages_only or args.only:  # with --only, other processes may still train: `--plot-only` writes it
         return 0
-    settings = {k: v for k, v in vars(args).items() if k not in ("out", "only", "plot_only", "stages_only")}
+    settings = {
+        k: v for k, v in vars(args).items() if k not in ("out", "only", "plot_only", "stages_only", "list_curves")
+    }
     result = {"figure": fig.label, "device": jax.devices()[0].device_kind, "settings": settings, "tasks": {}}
     for task in args.tasks:
         result["tasks"][task] = _summarise_panel(fig, args, task, budget[task], set_dirs, tsets)

@@ -1,0 +1,128 @@
+"""The figure runners of the paper's fig:subgoals, fig:oncl and fig:expert_comp, end to end at toy scale on
+point_mass (the pure-JAX task): their JSON, their resuming (a second call trains nothing) and their errors."""
+
+import json
+import sys
+from pathlib import Path
+
+import jax
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from experiment_scripts import load_experiment  # noqa: E402
+from test_bc import scripted_set  # noqa: E402
+
+TINY = ["--preset", "tiny", "--subgoal-preset", "tiny", "--budget", "point_mass=200", "--seeds", "2",
+        "--eval-every", "1", "--eval-episodes", "2", "--tasks", "point_mass"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def sets(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sets")
+    with jax.disable_jit(False):
+        return scripted_set(root / "a", discrete=False, episodes=24), scripted_set(
+            root / "b", discrete=False, episodes=12
+        )
+
+
+@pytest.fixture
+def compile_once(tmp_path):
+    """A persistent compilation cache for one test, so that programs the figures share (the n_g = 3 curves of all
+    three, the BC stages of both sets) compile once; the process's settings are restored afterwards."""
+    from jax._src import compilation_cache
+
+    old = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "xla-cache"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    compilation_cache.reset_cache()
+    yield
+    jax.config.update("jax_compilation_cache_dir", old[0])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", old[1])
+    compilation_cache.reset_cache()
+
+
+def _check_curves(res: dict, names: set[str]) -> None:
+    assert set(res["curves"]) == names and res["budget_env_steps_per_seed"] == 200
+    for entry in res["curves"].values():
+        assert entry["status"] == "complete" and entry["curve"]["env_steps"] == [200]
+        assert len(entry["curve"]["success_rate"]["per_seed"]) == 1  # points
+        assert all(len(p) == 2 for p in entry["curve"]["success_rate"]["per_seed"])  # seeds
+        assert set(entry["final"]) == {"success_rate", "discounted_return", "episode_length"}
+
+
+@pytest.mark.jit
+def test_the_three_figures_tiny_point_mass_then_resume_nothing(tmp_path, capsys, sets, compile_once):
+    a, b = sets
+    out = tmp_path / "out"  # one results directory: the figures share the stages they have in common
+    runs = {
+        "fig_subgoals": [*TINY, "--out", str(out), "--set", f"point_mass={a}"],
+        "fig_oncl": [*TINY, "--out", str(out), "--set", f"point_mass={a}"],
+        "fig_expert_comp": [
+            *TINY,
+            "--out",
+            str(out),
+            "--set",
+            f"point_mass:optimal={a}",
+            "--set",
+            f"point_mass:suboptimal={b}",
+        ],  # fmt: skip
+    }
+    for name, argv in runs.items():
+        assert load_experiment(name).main(argv) == 0
+        assert (out / f"{name}.png").is_file()
+    first = capsys.readouterr().out
+
+    sub = json.loads((out / "fig_subgoals.json").read_text())
+    assert sub["figure"] == "fig:subgoals" and sub["device"] and sub["settings"]["seeds"] == 2
+    res = sub["tasks"]["point_mass"]
+    _check_curves(res, {"n2", "n3"})
+    assert {e["n_goals"] for e in res["curves"].values()} == {2, 3}
+    assert {e["method"] for e in res["curves"].values()} == {"subgoal_svdd"}
+    assert res["experts"]["point_mass"]["success_rate"] == 1.0 and set(res["bc"]["point_mass"]) >= {"success_rate"}
+
+    oncl = json.loads((out / "fig_oncl.json").read_text())["tasks"]["point_mass"]
+    _check_curves(oncl, {"subgoal_svdd", "subgoal", "value_reward"})
+    for entry in oncl["curves"].values():  # where the agent ends: here point_mass' final `success`
+        dist = entry["final_success"]
+        assert dist["values"] == [0, 1] and len(dist["per_seed"]) == 2
+        assert all(abs(sum(p) - 1.0) < 1e-6 for p in dist["per_seed"]) and dist["step"] == 400
+        assert len(entry["final_success_mean_curve"]) == 1
+    assert (out / "curves" / "point_mass-subgoal" / "final_success.json").is_file()
+    assert len({Path(e["run_dir"]).name for e in oncl["curves"].values()}) == 3
+
+    comp = json.loads((out / "fig_expert_comp.json").read_text())["tasks"]["point_mass"]
+    _check_curves(comp, {"optimal", "suboptimal"})
+    assert set(comp["experts"]) == {"point_mass:optimal", "point_mass:suboptimal"} == set(comp["bc"])
+    assert comp["sets"]["point_mass:optimal"]["num_trajectories"] == 24
+    assert comp["sets"]["point_mass:suboptimal"]["num_trajectories"] == 12
+    assert "reused" in first  # e.g. the BC stage of set a, built by fig_subgoals, serves fig_oncl
+
+    for name, argv in runs.items():  # everything is complete: stages reused, no curve trains
+        assert load_experiment(name).main(argv) == 0
+    again = capsys.readouterr().out
+    assert again.count('"ran": false') == 7 and '"ran": true' not in again and "built" not in again
+
+
+def test_bad_budget_set_and_only_are_named(tmp_path, sets):
+    fig = load_experiment("fig_subgoals")
+    base = ["--out", str(tmp_path / "o"), "--tasks", "point_mass", "--set", f"point_mass={sets[0]}"]
+    cases = [
+        (["--budget", "nowhere=5"], "--budget 'nowhere=5': expected TASK=VALUE with TASK one of"),
+        (["--budget", "point_mass=lots"], "--budget for point_mass: 'lots' is not a whole number"),
+        (["--budget", "point_mass=0"], "--budget for point_mass must be positive, got 0"),
+        (["--set", "ball_maze"], "--set 'ball_maze': expected KEY=VALUE with KEY one of"),
+        (["--set", f"point_mass={tmp_path / 'none'}"], "point_mass's trajectory set"),
+        (["--only", "point_mass/n7"], "--only ['point_mass/n7']: expected TASK/CURVE"),
+    ]
+    for extra, message in cases:
+        with pytest.raises(SystemExit, match=None) as err:
+            fig.main(base + extra)
+        assert message in str(err.value), (extra, err.value)
+    comp = load_experiment("fig_expert_comp")
+    with pytest.raises(SystemExit) as err:
+        comp.main(["--out", str(tmp_path / "o"), "--tasks", "point_mass", "--set", f"point_mass={sets[0]}"])
+    assert "expected KEY=VALUE with KEY one of ['ant_maze:optimal'" in str(err.value)
+    with pytest.raises(SystemExit) as err:  # the default sets of point_mass are not under --sets
+        comp.main(["--out", str(tmp_path / "o"), "--tasks", "point_mass", "--sets", str(tmp_path)])
+    assert "point_mass:optimal's trajectory set" in str(err.value) and "does not exist" in str(err.value)
+    assert not (tmp_path / "o" / "curves").exists()
