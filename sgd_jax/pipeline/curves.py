@@ -19,7 +19,7 @@ import numpy as np
 
 from sgd_jax import loop
 
-__all__ = ["METRICS", "expert_line", "first_reaching", "is_complete", "read_curve", "run_curve"]
+__all__ = ["METRICS", "expert_line", "first_reaching", "is_complete", "read_curve", "rl_config", "run_curve"]
 
 #: what a curve plots, as the evaluation logs it (eval/KEY, eval/per_seed/KEY)
 METRICS = ("success_rate", "discounted_return", "episode_length")
@@ -33,6 +33,28 @@ def is_complete(run_dir: str | os.PathLike[str], total_steps: int) -> bool:
     """Whether the run's metrics reach `total_steps` (every seed's steps together, as the run counts them)."""
     lines = _lines(run_dir)
     return bool(lines) and int(lines[-1].get("units", 0)) >= total_steps
+
+
+def rl_config(
+    task: str,
+    method: str,
+    preset: str,
+    *,
+    env: dict,
+    bc: str | os.PathLike[str],
+    model: str | os.PathLike[str] | None,
+    seeds: int,
+    total_steps: int,
+    **train_fields: Any,
+) -> Any:
+    """The training run of `method` from the BC policy at `bc`, its reward reading the stage at `model` (None: the
+    method reads none), `seeds` vmapped seeds and `total_steps` env steps over all of them; `train_fields` are
+    further ``train`` fields (``eval_every``, ``eval_episodes``, ``time_limit``)."""
+    from sgd_jax import train
+
+    section = {"init_policy": str(bc), "seeds": seeds, "total_steps": total_steps, **train_fields}
+    reward = {"model_dir": str(model)} if model is not None else {}
+    return train.make_config(task, method, preset, train=section, env=dict(env), reward=reward)
 
 
 def run_curve(run_dir: str | os.PathLike[str], cfg: Any, *, progress: bool = True) -> dict:

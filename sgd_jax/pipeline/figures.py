@@ -118,16 +118,18 @@ def check_sets(set_dirs: Mapping[str, Path], needed) -> None:
 
 
 def bc_settings(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
-    return {"task": task, "preset": args.preset, "env": dict(env), "seed": 0, "eval_episodes": args.eval_episodes}
+    """:func:`stages.bc_settings` with the figure's preset and evaluation episodes."""
+    return stages.bc_settings(task, args.preset, env, args.eval_episodes)
 
 
 def value_settings(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
-    return {"task": task, "preset": args.preset, "env": dict(env), "seed": 0}
+    """:func:`stages.value_settings` with the figure's preset."""
+    return stages.value_settings(task, args.preset, env)
 
 
-def subgoal_settings(args: argparse.Namespace, n_goals: int, svdd: bool) -> dict:
-    """The sub-goal stage: n_g, and u_psi trained with it (``svdd``: its preset's Deep SVDD) or not (False)."""
-    return {"preset": args.subgoal_preset, "n_goals": int(n_goals), "svdd": {} if svdd else False, "seed": 0}
+def subgoal_settings(args: argparse.Namespace, n_goals: int, svdd: bool, env: Mapping[str, Any] | None = None) -> dict:
+    """:func:`stages.subgoal_settings` with the figure's sub-goal preset."""
+    return stages.subgoal_settings(args.subgoal_preset, n_goals, svdd, env)
 
 
 def ensure_stages(
@@ -150,17 +152,13 @@ def ensure_stages(
 def curve_config(
     args: argparse.Namespace, task: str, method: str, budget: int, env: Mapping[str, Any], bc: Path, model: Path | None
 ) -> train.TrainConfig:
-    """The training run of one curve: `method` from the BC policy at `bc`, its reward reading `model` (or none)."""
-    section = {
-        "init_policy": str(bc),
-        "seeds": args.seeds,
-        "total_steps": budget * args.seeds,
-        "eval_every": args.eval_every,
-        "eval_episodes": args.eval_episodes,
-        "time_limit": args.time_limit,
-    }
-    reward = {"model_dir": str(model)} if model is not None else {}
-    return train.make_config(task, method, args.preset, train=section, env=dict(env), reward=reward)
+    """The training run of one curve (:func:`curves.rl_config`): `method` from the BC policy at `bc`, its reward
+    reading `model` (or none), `budget` env steps a seed, the figure's seeds, evaluations and time limit."""
+    return curves.rl_config(
+        task, method, args.preset, env=dict(env), bc=bc, model=model, seeds=args.seeds,
+        total_steps=budget * args.seeds, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        time_limit=args.time_limit,
+    )  # fmt: skip
 
 
 def run_curve(run_dir: Path, name: str, cfg: train.TrainConfig) -> dict:
@@ -330,7 +328,7 @@ def _panel_stages(fig: Figure, args, task: str, name: str, c: Curve) -> dict[str
     out = {"bc": ("bc", bc_settings(args, task, env))}
     kind = stages.METHOD_STAGE.get(c.method)
     if kind == "subgoals":
-        out["model"] = ("subgoals", subgoal_settings(args, c.n_goals, c.svdd))
+        out["model"] = ("subgoals", subgoal_settings(args, c.n_goals, c.svdd, env))
     elif kind == "value":
         out["model"] = ("value", value_settings(args, task, env))
     return out

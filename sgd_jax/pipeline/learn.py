@@ -74,12 +74,12 @@ class LearnConfig:
             raise InputError(f"time_limit must be >= 0, got {self.time_limit}")
 
     def stage_settings(self) -> dict[str, dict]:
-        common = {"task": self.task, "preset": self.preset, "env": dict(self.env), "seed": 0}
-        svdd: Any = {} if "subgoal_svdd" in self.methods else False
-        sub = {"preset": self.subgoal_preset or self.preset, "n_goals": self.n_goals, "svdd": svdd, "seed": 0}
-        if self.env.get("obs_type") == "pixels":  # the sub-goal model sees the frames the pixel policy sees
-            sub.update(obs="pixels", env=dict(self.env))
-        out = {"subgoals": sub, "bc": {**common, "eval_episodes": self.eval_episodes}, "value": common}
+        svdd = "subgoal_svdd" in self.methods
+        out = {
+            "subgoals": stages.subgoal_settings(self.subgoal_preset or self.preset, self.n_goals, svdd, self.env),
+            "bc": stages.bc_settings(self.task, self.preset, self.env, self.eval_episodes),
+            "value": stages.value_settings(self.task, self.preset, self.env),
+        }
         needed = stages.needed_kinds(self.methods)
         return {kind: s for kind, s in out.items() if kind in needed}
 
@@ -125,15 +125,14 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
     from sgd_jax import train
 
     kind = stages.METHOD_STAGE.get(method)
-    reward = {"model_dir": str(st[kind].path)} if kind else {}
-    section: dict[str, Any] = {"init_policy": str(st["bc"].path), "seeds": cfg.seeds, "time_limit": cfg.time_limit}
-    section["eval_episodes"] = cfg.eval_episodes
     if cfg.budget is not None:
-        section["total_steps"] = cfg.budget * cfg.seeds
+        total = cfg.budget * cfg.seeds
     else:  # the preset's budget is per run: scale it by the seeds like an explicit one
-        base = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env))
-        section["total_steps"] = base.total_steps * cfg.seeds
-    return train.make_config(cfg.task, method, cfg.preset, train=section, env=dict(cfg.env), reward=reward)
+        total = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env)).total_steps * cfg.seeds
+    return curves.rl_config(
+        cfg.task, method, cfg.preset, env=dict(cfg.env), bc=st["bc"].path, model=st[kind].path if kind else None,
+        seeds=cfg.seeds, total_steps=total, time_limit=cfg.time_limit, eval_episodes=cfg.eval_episodes,
+    )  # fmt: skip
 
 
 def _final_eval(run: Path, episodes: int) -> dict:

@@ -35,7 +35,19 @@ from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
 
-__all__ = ["KINDS", "METHOD_STAGE", "STAGE_FILE", "StageResult", "ensure", "needed_kinds", "stage_dir", "stage_key"]
+__all__ = [
+    "KINDS",
+    "METHOD_STAGE",
+    "STAGE_FILE",
+    "StageResult",
+    "bc_settings",
+    "ensure",
+    "needed_kinds",
+    "stage_dir",
+    "stage_key",
+    "subgoal_settings",
+    "value_settings",
+]
 
 STAGE_FILE = "stage.json"
 
@@ -151,6 +163,28 @@ METHOD_STAGE: dict[str, str] = {
 def needed_kinds(methods) -> set[str]:
     """The stages training `methods` needs: BC's policy always, and each method's reward model."""
     return {"bc"} | {METHOD_STAGE[m] for m in methods if m in METHOD_STAGE}
+
+
+def bc_settings(task: str, preset: str, env: Mapping[str, Any], eval_episodes: int, seed: int = 0) -> dict:
+    """The ``bc`` stage's settings: the task, its env options, the preset, the seed and BC's evaluation episodes."""
+    return {"task": task, "preset": preset, "env": dict(env), "seed": seed, "eval_episodes": int(eval_episodes)}
+
+
+def value_settings(task: str, preset: str, env: Mapping[str, Any], seed: int = 0) -> dict:
+    """The ``value`` stage's settings (V_hat): the task, its env options, the preset and the seed."""
+    return {"task": task, "preset": preset, "env": dict(env), "seed": seed}
+
+
+def subgoal_settings(
+    preset: str, n_goals: int, svdd: bool, env: Mapping[str, Any] | None = None, seed: int = 0
+) -> dict:
+    """The ``subgoals`` stage's settings: the schedule's preset, n_g, u_psi trained with it (``svdd``: its preset's
+    Deep SVDD) or not, the seed; with a pixel env (``env["obs_type"] == "pixels"``) the model sees the frames the
+    pixel policy sees (``obs`` and ``env`` join the settings; a state env's settings do not carry them)."""
+    out = {"preset": preset, "n_goals": int(n_goals), "svdd": {} if svdd else False, "seed": seed}
+    if env and env.get("obs_type") == "pixels":
+        out.update(obs="pixels", env=dict(env))
+    return out
 
 
 _RESOLVED = ("bc", "value", "subgoals")
