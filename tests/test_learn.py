@@ -50,6 +50,7 @@ def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
         (["--method", "nope"], "unknown method"),
         (["--budget", "0"], "budget must be >= 1"),
         (["--task", "ball_maze"], "not 'ball_maze'"),
+        (["--a2c.unroll-length", "0"], "a2c.unroll_length must be positive"),
     ],
 )
 def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, extra, message):
@@ -59,3 +60,27 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, extra
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not run.exists()
+
+
+def test_a2c_fields_reach_every_rl_run_and_the_normaliser_stays_bc_s(tmp_path):
+    from sgd_jax.core.errors import InputError
+    from sgd_jax.pipeline import curves
+    from sgd_jax.pipeline.learn import LearnConfig, _check_run_dir
+
+    cfg = curves.rl_config("point_mass", "a2c", "tiny", env={}, bc="bc", model=None, seeds=2, total_steps=800,
+                           a2c={"unroll_length": 20, "gae_lambda": 1.0})  # fmt: skip
+    assert (cfg.a2c.unroll_length, cfg.a2c.gae_lambda, cfg.a2c.num_envs) == (20, 1.0, 8)  # the rest: the preset's
+    with pytest.raises(InputError, match="a2c.obs_clip is shared with the BC stage"):
+        LearnConfig(task="point_mass", trajectories="x", n_goals=2, a2c={"obs_clip": 5.0}).validate()
+    # a run recorded before LearnConfig had `a2c` resumes with no A2C fields, and refuses others
+    run = tmp_path / "run"
+    run.mkdir()
+    old = {"task": "point_mass", "trajectories": "x", "n_goals": 2, "method": "subgoal_svdd", "compare": [],
+           "preset": "default", "subgoal_preset": None, "budget": None, "seeds": 1, "env": {}, "eval_episodes": 64,
+           "time_limit": 0.0}  # fmt: skip
+    (run / "learn.json").write_text(json.dumps(old))
+    _check_run_dir(run, LearnConfig(task="point_mass", trajectories="x", n_goals=2), resume=True)
+    (run / "learn.json").write_text(json.dumps(old))
+    with pytest.raises(InputError, match=r"a2c=\{\} vs \{'unroll_length': 20\}"):
+        _check_run_dir(run, LearnConfig(task="point_mass", trajectories="x", n_goals=2, a2c={"unroll_length": 20}),
+                       resume=True)  # fmt: skip

@@ -1,7 +1,8 @@
 """`python -m sgd_jax.learn`: from a trajectory set to a policy in one command (`sgd_jax.pipeline.learn`).
 
     python -m sgd_jax.learn --task ball_maze --env.obs_type state --trajectories sets/ball_maze_mpc --n-goals 4 \\
-        --run-dir runs/learn-ball_maze [--compare a2c] [--preset default] [--budget STEPS] [--seeds N] [--resume]
+        --run-dir runs/learn-ball_maze [--compare a2c] [--preset default] [--budget STEPS] [--seeds N] [--resume] \\
+        [--a2c.unroll-length 20 --a2c.gae-lambda 1.0 ...]
 
 Sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL on the sparse + gated sub-goal reward
 (`--method subgoal_svdd`, eq:1classextreward), each stage a sub-directory of RUN/stages/ that a rerun reuses when
@@ -15,11 +16,12 @@ from __future__ import annotations
 import json
 import sys
 
+from sgd_jax.agents.a2c import A2CConfig
 from sgd_jax.cli.args import add_dataclass_args
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import known_task
 from sgd_jax.core.config import PRESETS
-from sgd_jax.pipeline.learn import LearnConfig, learn
+from sgd_jax.pipeline.learn import BC_SHARED_A2C, LearnConfig, learn
 from sgd_jax.train import all_tasks, task_config_class
 
 __all__ = ["build_parser", "main"]
@@ -41,6 +43,8 @@ def build_parser(task: str | None) -> ArgumentParser:
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each RL run may train in this call")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    title = "a2c (every RL run; a flag not given keeps the preset's value)"
+    add_dataclass_args(p, A2CConfig, "a2c.", skip=BC_SHARED_A2C, title=title)
     if task is not None and task in all_tasks():
         add_dataclass_args(p, task_config_class(task), "env.", title=f"env ({task} config)")
     return p
@@ -62,10 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(known_task(argv, prog("sgd_jax.learn", "sgd-learn"))).parse_args(argv)
     env = {k[len("env.") :]: v for k, v in vars(args).items() if k.startswith("env.") and v is not None}
+    a2c = {k[len("a2c.") :]: v for k, v in vars(args).items() if k.startswith("a2c.") and v is not None}
     cfg = LearnConfig(
         task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
         compare=tuple(args.compare), preset=args.preset, subgoal_preset=args.subgoal_preset, budget=args.budget,
-        seeds=args.seeds, env=env, eval_episodes=args.eval_episodes, time_limit=args.time_limit,
+        seeds=args.seeds, env=env, a2c=a2c, eval_episodes=args.eval_episodes, time_limit=args.time_limit,
     )  # fmt: skip
     out = learn(cfg, args.run_dir, resume=args.resume, progress=not args.quiet)
     print(json.dumps(out, indent=2))

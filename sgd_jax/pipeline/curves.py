@@ -45,16 +45,17 @@ def rl_config(
     model: str | os.PathLike[str] | None,
     seeds: int,
     total_steps: int,
+    a2c: dict | None = None,
     **train_fields: Any,
 ) -> Any:
     """The training run of `method` from the BC policy at `bc`, its reward reading the stage at `model` (None: the
-    method reads none), `seeds` vmapped seeds and `total_steps` env steps over all of them; `train_fields` are
-    further ``train`` fields (``eval_every``, ``eval_episodes``, ``time_limit``)."""
+    method reads none), `seeds` vmapped seeds and `total_steps` env steps over all of them; `a2c`: A2C fields over
+    the preset's; `train_fields` are further ``train`` fields (``eval_every``, ``eval_episodes``, ``time_limit``)."""
     from sgd_jax import train
 
     section = {"init_policy": str(bc), "seeds": seeds, "total_steps": total_steps, **train_fields}
     reward = {"model_dir": str(model)} if model is not None else {}
-    return train.make_config(task, method, preset, train=section, env=dict(env), reward=reward)
+    return train.make_config(task, method, preset, train=section, env=dict(env), a2c=dict(a2c or {}), reward=reward)
 
 
 def run_curve(run_dir: str | os.PathLike[str], cfg: Any, *, progress: bool = True) -> dict:

@@ -30,6 +30,9 @@ __all__ = ["CONFIG_FILE", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
 
+#: A2C fields the cloned policy was trained with (its observation normaliser): the RL runs must keep them
+BC_SHARED_A2C = ("normalize_observations", "obs_clip")
+
 
 @dataclasses.dataclass(frozen=True)
 class LearnConfig:
@@ -39,7 +42,9 @@ class LearnConfig:
     compare: more methods at the same budget and from the same BC policy (e.g. ``("a2c",)``, the sparse baseline);
     preset: network, BC, V_hat and A2C sizes; subgoal_preset: the sub-goal schedule (default: `preset`);
     budget: env steps per seed (default: the preset's); seeds: seeds per method (one vmapped program);
-    env: the task's options (e.g. ``{"obs_type": "state"}``); eval_episodes: per seed, for BC's and the final
+    env: the task's options (e.g. ``{"obs_type": "state"}``); a2c: A2C fields of every RL run (e.g.
+    ``{"unroll_length": 20, "gae_lambda": 1.0}``; not the observation normaliser's, which BC shares);
+    eval_episodes: per seed, for BC's and the final
     evaluations; time_limit: seconds each RL run may train in this call (0: no limit)."""
 
     task: str
@@ -52,6 +57,7 @@ class LearnConfig:
     budget: int | None = None
     seeds: int = 1
     env: dict = dataclasses.field(default_factory=dict)
+    a2c: dict = dataclasses.field(default_factory=dict)
     eval_episodes: int = 64
     time_limit: float = 0.0
 
@@ -72,6 +78,9 @@ class LearnConfig:
             raise InputError(f"budget must be >= 1 env step per seed, got {self.budget}")
         if self.time_limit < 0:
             raise InputError(f"time_limit must be >= 0, got {self.time_limit}")
+        shared = sorted(set(self.a2c) & set(BC_SHARED_A2C))
+        if shared:
+            raise InputError(f"a2c.{shared[0]} is shared with the BC stage and cannot be set for the RL runs alone")
 
     def stage_settings(self) -> dict[str, dict]:
         svdd = "subgoal_svdd" in self.methods
@@ -88,7 +97,9 @@ def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
     record = run_dir / CONFIG_FILE
     mine = jsonable(dataclasses.asdict(cfg))
     if record.is_file():
-        theirs = read_json(record, "learn config")
+        # a field added after that run was recorded holds its default there
+        theirs = {**jsonable(dataclasses.asdict(LearnConfig(cfg.task, cfg.trajectories, cfg.n_goals))),
+                  **read_json(record, "learn config")}  # fmt: skip
         if not resume:
             raise InputError(f"{run_dir} already holds a learn run: continue it with --resume or choose another")
         diff = sorted(k for k in set(mine) | set(theirs) if k != "time_limit" and mine.get(k) != theirs.get(k))
@@ -108,7 +119,8 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
     from sgd_jax.train.pretrain import check_set
 
     for method in cfg.methods:
-        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env))  # a bad field: ValueError
+        # a bad field: ValueError
+        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.a2c))
     env = train.make_env(cfg.task, run_cfg.env)
     try:
         check_set(tset, run_cfg, env, obs_spec(env))
@@ -128,10 +140,12 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
     if cfg.budget is not None:
         total = cfg.budget * cfg.seeds
     else:  # the preset's budget is per run: scale it by the seeds like an explicit one
-        total = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env)).total_steps * cfg.seeds
+        preset = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.a2c))
+        total = preset.total_steps * cfg.seeds
     return curves.rl_config(
         cfg.task, method, cfg.preset, env=dict(cfg.env), bc=st["bc"].path, model=st[kind].path if kind else None,
-        seeds=cfg.seeds, total_steps=total, time_limit=cfg.time_limit, eval_episodes=cfg.eval_episodes,
+        seeds=cfg.seeds, total_steps=total, a2c=dict(cfg.a2c), time_limit=cfg.time_limit,
+        eval_episodes=cfg.eval_episodes,
     )  # fmt: skip
 
 
