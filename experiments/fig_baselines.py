@@ -92,7 +92,8 @@ def run_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) ->
 def summarise_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) -> dict:
     tset = data.load(set_dir)
     summary = figures.set_summary(set_dir, tset)
-    discount = train.make_config(task, "a2c", args.preset, env=TASKS[task]["env"]).a2c.discount
+    discount = train.make_config(task, "a2c", args.preset, env=TASKS[task]["env"], a2c=figures.a2c_fields(args))
+    discount = discount.a2c.discount
     out = {
         "set": summary,
         "expert": curves.expert_line(tset, discount),
@@ -122,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     args = parse(argv)
+    figures.a2c_fields(args)  # a bad --a2c: an error before anything is written
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     budget = budgets(args)

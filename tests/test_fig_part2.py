@@ -113,6 +113,10 @@ def test_bad_budget_set_and_only_are_named(tmp_path, sets):
         (["--set", "ball_maze"], "--set 'ball_maze': expected KEY=VALUE with KEY one of"),
         (["--set", f"point_mass={tmp_path / 'none'}"], "point_mass's trajectory set"),
         (["--only", "point_mass/n7"], "--only ['point_mass/n7']: expected TASK/CURVE"),
+        (["--a2c", "unroll_length=x"], "--a2c unroll_length='x': expected a int"),
+        (["--a2c", "normalize_advantages=maybe"], "--a2c normalize_advantages='maybe': expected a bool"),
+        (["--a2c", "obs_clip=5"], "--a2c obs_clip is shared with the BC stage"),
+        (["--a2c", "nope=1"], "--a2c 'nope=1': expected FIELD=VALUE with FIELD one of"),
     ]
     for extra, message in cases:
         with pytest.raises(SystemExit, match=None) as err:
@@ -126,3 +130,21 @@ def test_bad_budget_set_and_only_are_named(tmp_path, sets):
         comp.main(["--out", str(tmp_path / "o"), "--tasks", "point_mass", "--sets", str(tmp_path)])
     assert "point_mass:optimal's trajectory set" in str(err.value) and "does not exist" in str(err.value)
     assert not (tmp_path / "o" / "curves").exists()
+    with pytest.raises(SystemExit) as err:  # fig_baselines' own main: refused before OUT is made
+        load_experiment("fig_baselines").main(["--out", str(tmp_path / "fb"), "--a2c", "gae_lambda=high"])
+    assert "--a2c gae_lambda='high': expected a float" in str(err.value) and not (tmp_path / "fb").exists()
+
+
+def test_a2c_fields_reach_every_curve_config():
+    import argparse
+
+    from sgd_jax.pipeline import figures
+
+    p = argparse.ArgumentParser()
+    figures.add_run_args(p)
+    args = p.parse_args(["--preset", "tiny", "--seeds", "2", "--a2c", "unroll-length=20", "--a2c", "gae_lambda=1.0",
+                         "--a2c", "normalize_advantages=true"])  # fmt: skip
+    cfg = figures.curve_config(args, "point_mass", "a2c", 400, {}, "bc", None)
+    a = cfg.a2c
+    assert (a.unroll_length, a.gae_lambda, a.normalize_advantages, a.num_envs) == (20, 1.0, True, 8)  # num_envs: tiny
+    assert cfg.total_steps == 800 and cfg.init_policy == "bc"

@@ -71,6 +71,9 @@ def add_run_args(p: argparse.ArgumentParser, set_help: str = "another set for a 
     p.add_argument("--eval-every", type=int, default=2, help="chunks between evaluations")
     p.add_argument("--eval-episodes", type=int, default=64, help="deterministic episodes a seed per evaluation")
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each curve may train in this call")
+    p.add_argument("--a2c", action="append", default=[], metavar="FIELD=VALUE",
+                   help="an A2C field of every curve over the preset's (e.g. unroll_length=20 gae_lambda=1.0 as two "
+                   "flags); not the observation normaliser's, which the BC stage shares")  # fmt: skip
 
 
 def add_mode_args(p: argparse.ArgumentParser, only_metavar: str) -> None:
@@ -90,6 +93,41 @@ def pairs(items: list[str], what: str, keys, name: str = "TASK") -> dict[str, st
         if not sep or key not in keys or not value:
             raise SystemExit(f"error: {what} {item!r}: expected {name}=VALUE with {name} one of {sorted(keys)}")
         out[key] = value
+    return out
+
+
+#: A2C fields the cloned policy was trained with (its observation normaliser): every curve keeps the BC stage's
+BC_SHARED_A2C = ("normalize_observations", "obs_clip")
+
+
+def _typed(name: str, kind: Any, value: str) -> Any:
+    try:
+        if kind is bool:
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(value)
+            return value.lower() in ("true", "1")
+        return kind(value)
+    except ValueError:
+        raise SystemExit(f"error: --a2c {name}={value!r}: expected a {kind.__name__}") from None
+
+
+def a2c_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--a2c FIELD=VALUE`` overrides as typed A2C fields; a SystemExit naming a bad field or value."""
+    import typing
+
+    from sgd_jax.agents.a2c import A2CConfig
+
+    hints = typing.get_type_hints(A2CConfig)
+    names = sorted(f.name for f in dataclasses.fields(A2CConfig) if f.name not in BC_SHARED_A2C)
+    out = {}
+    for item in args.a2c:
+        name, sep, value = item.partition("=")
+        name = name.replace("-", "_")
+        if name in BC_SHARED_A2C:
+            raise SystemExit(f"error: --a2c {name} is shared with the BC stage and cannot be set for the curves alone")
+        if not sep or name not in names or not value:
+            raise SystemExit(f"error: --a2c {item!r}: expected FIELD=VALUE with FIELD one of {names}")
+        out[name] = _typed(name, hints[name], value)
     return out
 
 
@@ -156,8 +194,8 @@ def curve_config(
     reading `model` (or none), `budget` env steps a seed, the figure's seeds, evaluations and time limit."""
     return curves.rl_config(
         task, method, args.preset, env=dict(env), bc=bc, model=model, seeds=args.seeds,
-        total_steps=budget * args.seeds, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        time_limit=args.time_limit,
+        total_steps=budget * args.seeds, a2c=a2c_fields(args), eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes, time_limit=args.time_limit,
     )  # fmt: skip
 
 
@@ -342,6 +380,7 @@ def _check(fig: Figure, args) -> None:
         raise SystemExit(f"error: --only {bad}: expected TASK/CURVE, one of {names}")
     if args.seeds <= 0:
         raise SystemExit(f"error: --seeds must be positive, got {args.seeds}")
+    a2c_fields(args)
 
 
 def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
@@ -389,7 +428,7 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
 
 
 def _summarise_panel(fig: Figure, args, task: str, budget: int, set_dirs, tsets) -> dict:
-    discount = train.make_config(task, "a2c", args.preset, env=dict(fig.env[task])).a2c.discount
+    discount = train.make_config(task, "a2c", args.preset, env=dict(fig.env[task]), a2c=a2c_fields(args)).a2c.discount
     keys = sorted({c.set for c in fig.panels[task].values()} | set(fig.experts.get(task, {}).values()))
     res: dict[str, Any] = {
         "sets": {k: set_summary(set_dirs[k], tsets[k]) for k in keys if k in tsets},
