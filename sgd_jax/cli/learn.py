@@ -21,7 +21,8 @@ from sgd_jax.cli.args import add_dataclass_args
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import known_task
 from sgd_jax.core.config import PRESETS
-from sgd_jax.pipeline.learn import BC_SHARED_A2C, LearnConfig, learn
+from sgd_jax.pipeline.curves import BC_SHARED_A2C
+from sgd_jax.pipeline.learn import LearnConfig, learn
 from sgd_jax.train import all_tasks, task_config_class
 
 __all__ = ["build_parser", "main"]

@@ -19,7 +19,19 @@ import numpy as np
 
 from sgd_jax import loop
 
-__all__ = ["METRICS", "expert_line", "first_reaching", "is_complete", "read_curve", "rl_config", "run_curve"]
+__all__ = [
+    "BC_SHARED_A2C",
+    "METRICS",
+    "expert_line",
+    "first_reaching",
+    "is_complete",
+    "read_curve",
+    "rl_config",
+    "run_curve",
+]
+
+#: A2C fields the cloned policy was trained with (its observation normaliser): an RL run from it keeps them
+BC_SHARED_A2C = ("normalize_observations", "obs_clip")
 
 #: what a curve plots, as the evaluation logs it (eval/KEY, eval/per_seed/KEY)
 METRICS = ("success_rate", "discounted_return", "episode_length")

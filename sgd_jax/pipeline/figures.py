@@ -96,10 +96,6 @@ def pairs(items: list[str], what: str, keys, name: str = "TASK") -> dict[str, st
     return out
 
 
-#: A2C fields the cloned policy was trained with (its observation normaliser): every curve keeps the BC stage's
-BC_SHARED_A2C = ("normalize_observations", "obs_clip")
-
-
 def _typed(name: str, kind: Any, value: str) -> Any:
     try:
         if kind is bool:
@@ -118,12 +114,12 @@ def a2c_fields(args: argparse.Namespace) -> dict[str, Any]:
     from sgd_jax.agents.a2c import A2CConfig
 
     hints = typing.get_type_hints(A2CConfig)
-    names = sorted(f.name for f in dataclasses.fields(A2CConfig) if f.name not in BC_SHARED_A2C)
+    names = sorted(f.name for f in dataclasses.fields(A2CConfig) if f.name not in curves.BC_SHARED_A2C)
     out = {}
     for item in args.a2c:
         name, sep, value = item.partition("=")
         name = name.replace("-", "_")
-        if name in BC_SHARED_A2C:
+        if name in curves.BC_SHARED_A2C:
             raise SystemExit(f"error: --a2c {name} is shared with the BC stage and cannot be set for the curves alone")
         if not sep or name not in names or not value:
             raise SystemExit(f"error: --a2c {item!r}: expected FIELD=VALUE with FIELD one of {names}")

@@ -30,9 +30,6 @@ __all__ = ["CONFIG_FILE", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
 
-#: A2C fields the cloned policy was trained with (its observation normaliser): the RL runs must keep them
-BC_SHARED_A2C = ("normalize_observations", "obs_clip")
-
 
 @dataclasses.dataclass(frozen=True)
 class LearnConfig:
@@ -78,7 +75,7 @@ class LearnConfig:
             raise InputError(f"budget must be >= 1 env step per seed, got {self.budget}")
         if self.time_limit < 0:
             raise InputError(f"time_limit must be >= 0, got {self.time_limit}")
-        shared = sorted(set(self.a2c) & set(BC_SHARED_A2C))
+        shared = sorted(set(self.a2c) & set(curves.BC_SHARED_A2C))
         if shared:
             raise InputError(f"a2c.{shared[0]} is shared with the BC stage and cannot be set for the RL runs alone")
 
