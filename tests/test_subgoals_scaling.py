@@ -53,7 +53,8 @@ def test_bias_free_mlp_is_homogeneous_and_bias_breaks_it():
             params = jax.tree.map(lambda p: p + 0.3 if p.ndim == 1 else p, params)
         near, far = net.apply(params, obs)[0], net.apply(params, 3.0 * obs)[0]
         if not bias:
-            np.testing.assert_allclose(np.asarray(far), 3.0 * np.asarray(near), rtol=1e-5, atol=1e-6)
+            # to float32 rounding of the hidden sums (O(1) each: ~1e-6 absolute on some CPUs, whatever the output's size)
+            np.testing.assert_allclose(np.asarray(far), 3.0 * np.asarray(near), rtol=1e-5, atol=1e-5)
             assert "bias" not in params["params"]["MLPTorso_0"]["Dense_0"]
         else:
             assert np.mean(np.argmax(far, -1) != np.argmax(near, -1)) > 0.05
