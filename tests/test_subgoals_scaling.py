@@ -51,10 +51,10 @@ def test_bias_free_mlp_is_homogeneous_and_bias_breaks_it():
         params = net.init(jax.random.PRNGKey(0), obs[:1])
         if bias:  # zero-initialised: give the biases values, as training would
             params = jax.tree.map(lambda p: p + 0.3 if p.ndim == 1 else p, params)
-        near, far = net.apply(params, obs)[0], net.apply(params, 3.0 * obs)[0]
+        # c = 4, a power of two: scaling by it is exact in float32, so homogeneity holds bit for bit on any CPU
+        near, far = net.apply(params, obs)[0], net.apply(params, 4.0 * obs)[0]
         if not bias:
-            # to float32 rounding of the hidden sums (O(1) each: ~1e-6 absolute on some CPUs, whatever the output's size)
-            np.testing.assert_allclose(np.asarray(far), 3.0 * np.asarray(near), rtol=1e-5, atol=1e-5)
+            np.testing.assert_array_equal(np.asarray(far), 4.0 * np.asarray(near))
             assert "bias" not in params["params"]["MLPTorso_0"]["Dense_0"]
         else:
             assert np.mean(np.argmax(far, -1) != np.argmax(near, -1)) > 0.05

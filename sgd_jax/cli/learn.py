@@ -17,7 +17,7 @@ import json
 import sys
 
 from sgd_jax.agents.a2c import A2CConfig
-from sgd_jax.cli.args import add_dataclass_args
+from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import known_task
 from sgd_jax.core.config import PRESETS
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(known_task(argv, prog("sgd_jax.learn", "sgd-learn"))).parse_args(argv)
     env = {k[len("env.") :]: v for k, v in vars(args).items() if k.startswith("env.") and v is not None}
-    a2c = {k[len("a2c.") :]: v for k, v in vars(args).items() if k.startswith("a2c.") and v is not None}
+    a2c = given_fields(args, A2CConfig, "a2c.")
     cfg = LearnConfig(
         task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
         compare=tuple(args.compare), preset=args.preset, subgoal_preset=args.subgoal_preset, budget=args.budget,
