@@ -113,8 +113,8 @@ def test_bad_budget_set_and_only_are_named(tmp_path, sets):
         (["--set", "ball_maze"], "--set 'ball_maze': expected KEY=VALUE with KEY one of"),
         (["--set", f"point_mass={tmp_path / 'none'}"], "point_mass's trajectory set"),
         (["--only", "point_mass/n7"], "--only ['point_mass/n7']: expected TASK/CURVE"),
-        (["--a2c", "unroll_length=x"], "--a2c unroll_length='x': expected a int"),
-        (["--a2c", "normalize_advantages=maybe"], "--a2c normalize_advantages='maybe': expected a bool"),
+        (["--a2c", "unroll_length=x"], "--a2c unroll_length='x': expected INT"),
+        (["--a2c", "normalize_advantages=maybe"], "--a2c normalize_advantages='maybe': expected BOOL"),
         (["--a2c", "obs_clip=5"], "--a2c obs_clip is shared with the BC stage"),
         (["--a2c", "nope=1"], "--a2c 'nope=1': expected FIELD=VALUE with FIELD one of"),
     ]
@@ -132,7 +132,7 @@ def test_bad_budget_set_and_only_are_named(tmp_path, sets):
     assert not (tmp_path / "o" / "curves").exists()
     with pytest.raises(SystemExit) as err:  # fig_baselines' own main: refused before OUT is made
         load_experiment("fig_baselines").main(["--out", str(tmp_path / "fb"), "--a2c", "gae_lambda=high"])
-    assert "--a2c gae_lambda='high': expected a float" in str(err.value) and not (tmp_path / "fb").exists()
+    assert "--a2c gae_lambda='high': expected FLOAT" in str(err.value) and not (tmp_path / "fb").exists()
 
 
 def test_a2c_fields_reach_every_curve_config():

@@ -17,10 +17,11 @@ import dataclasses
 import inspect
 import re
 import textwrap
-import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
+
+from sgd_jax.core.values import value_parser
 
 __all__ = ["add_dataclass_args", "field_docs", "given_fields"]
 
@@ -69,51 +70,6 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-def _parse_bool(text: str) -> bool:
-    low = text.strip().lower()
-    if low in ("1", "true", "yes", "on"):
-        return True
-    if low in ("0", "false", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
-
-
-_SCALARS: dict[Any, Callable[[str], Any]] = {bool: _parse_bool, int: int, float: float, str: str}
-
-
-def _tuple_parser(item: Callable[[str], Any]) -> Callable[[str], tuple]:
-    def parse(text: str) -> tuple:
-        return tuple(item(p) for p in text.replace(" ", "").split(",") if p)
-
-    return parse
-
-
-def _optional_parser(inner: Callable[[str], Any]) -> Callable[[str], Any]:
-    def parse(text: str) -> Any:
-        return None if text.strip().lower() == "none" else inner(text)
-
-    return parse
-
-
-def _value_parser(tp: Any) -> tuple[Callable[[str], Any], str] | None:
-    """A parser of one CLI value for annotation `tp` and its metavar (None for fields the CLI does not expose)."""
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not args or args[0] not in _SCALARS or any(a not in (args[0], Ellipsis) for a in args):
-            return None
-        name = args[0].__name__.upper()
-        metavar = f"{name},..." if args[-1] is Ellipsis else ",".join([name] * len(args))
-        return _tuple_parser(_SCALARS[args[0]]), metavar
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        inner = _value_parser(args[0]) if len(args) == 1 else None
-        return None if inner is None else (_optional_parser(inner[0]), f"{inner[1]}|none")
-    if tp in _SCALARS:
-        return _SCALARS[tp], tp.__name__.upper()
-    return None
-
-
 def add_dataclass_args(
     parser: argparse.ArgumentParser,
     cls: type,
@@ -132,7 +88,7 @@ def add_dataclass_args(
     hints = typing.get_type_hints(cls)
     defaults = dict(defaults or {})
     for f in dataclasses.fields(cls):
-        parsed = None if f.name in skip else _value_parser(hints[f.name])
+        parsed = None if f.name in skip else value_parser(hints[f.name])
         if parsed is None:
             continue
         parse, metavar = parsed

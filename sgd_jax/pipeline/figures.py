@@ -30,6 +30,7 @@ import numpy as np
 from sgd_jax import data, train
 from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.jsonable import jsonable
+from sgd_jax.core.values import value_parser
 from sgd_jax.pipeline import curves, stages
 
 __all__ = [
@@ -97,14 +98,11 @@ def pairs(items: list[str], what: str, keys, name: str = "TASK") -> dict[str, st
 
 
 def _typed(name: str, kind: Any, value: str) -> Any:
+    parse, metavar = value_parser(kind)
     try:
-        if kind is bool:
-            if value.lower() not in ("true", "false", "1", "0"):
-                raise ValueError(value)
-            return value.lower() in ("true", "1")
-        return kind(value)
-    except ValueError:
-        raise SystemExit(f"error: --a2c {name}={value!r}: expected a {kind.__name__}") from None
+        return parse(value)
+    except (ValueError, argparse.ArgumentTypeError):
+        raise SystemExit(f"error: --a2c {name}={value!r}: expected {metavar}") from None
 
 
 def a2c_fields(args: argparse.Namespace) -> dict[str, Any]:
