@@ -87,3 +87,27 @@ def test_work_per_env_step_follows_the_settings():
         train_throughput.a2c_config("ant_target", 64, 10, 20, "pool"), _brax_compat.PPOSettings(64, 10)
     )
     assert small["env_steps"] == 32 * 10 * 32 and small["a2c"]["gradient_steps"] == 16
+
+
+@pytest.mark.jit
+def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_path):
+    import json
+
+    import update_profile
+
+    out = tmp_path / "profile.json"
+    argv = ["--task", "point_mass", "--num-envs", "4", "--unroll", "3", "--updates-per-chunk", "2", "--repeats", "2"]
+    with jax.disable_jit(False):
+        assert update_profile.main([*argv, "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert set(result["parts"]) == {"dispatch", *update_profile.PARTS}
+    for name in update_profile.PARTS:
+        part = result["parts"][name]
+        assert part["repeats"] == 2 and part["ms"] >= 0 and part["min_s"] <= part["median_s"]
+    assert sum(result["parts"][n]["compiles"]["first_call"]["backend_compiles"] for n in update_profile.PARTS) > 0
+    assert result["parts"]["update"]["share_of_update"] == 1.0
+    assert result["steady_compiles"] == 0 and result["chunk"]["chunk"]["compiles"]["first_call"]["backend_compiles"]
+    assert result["chunk"]["updates_per_chunk"] == 2 and result["num_envs"] == 4 and result["device"]
+    with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
+        update_profile.main([*argv[:2], "--repeats", "0", "--out", str(tmp_path / "bad.json")])
+    assert not (tmp_path / "bad.json").exists()

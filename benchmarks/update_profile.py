@@ -1,0 +1,234 @@
+"""Where our A2C update spends its time: its parts timed alone on one real unroll, beside the chunk they sit in.
+
+Method `dense` (no model to train first). Per unroll, the chunk computes the method's reward and then calls the
+update (`sgd_jax.agents.a2c.update`); the parts, in order:
+
+* `stats`: the running observation statistics updated with the unroll's observations (`update_stats`);
+* `reward`: the method's reward on the unroll (`static.reward_fn`; the dense method's is a lookup, a sub-goal
+  method's runs its classifier and Deep SVDD);
+* `forward`: the network on `obs` (policy and value) and the value on `next_obs`, normalised (`forward` twice);
+* `advantages`: GAE / n-step returns by the reverse `lax.scan` (`compute_advantages`);
+* `loss`: the whole loss, forward included (`a2c.loss`);
+* `grad`: its gradient (`jax.grad` of the loss: forward + backward);
+* `optimizer`: clipping + Adam / RMSProp on a given gradient and applying it (`optimizer.update`, `apply_updates`);
+* `update`: `a2c.update`, statistics first, as the chunk calls it: every part but `reward`.
+
+Each part is one jitted function called back to back on the same inputs (one seed, the unroll of a real rollout
+from the setup's initial state); a part's figure is its median call time minus the median of an empty jitted call
+(`dispatch`, also reported: the host's launch cost, which a chunk's `lax.scan` does not pay per update). Beside them,
+the same setup's chunk (`updates_per_chunk` x (rollout + update), `a2c_chunk` of `train_throughput.py`) and its
+rollouts alone, so the update's share of a chunk reads as (chunk - rollouts) / chunk. Parts overlap (`loss`
+contains `forward` and `advantages`, `grad` contains `loss`, `update` contains everything): they say what
+dominates, not a sum. Compile events are counted per part (`_common.CompileLog`); `steady_compiles` sums the timed
+calls' backend compiles (0 is the claim).
+
+    python benchmarks/update_profile.py --task ant_target --num-envs 4096            # one GPU
+    python benchmarks/update_profile.py --task point_mass --num-envs 16 --repeats 5  # a CPU, seconds
+
+Writes a JSON (`--out`, default `benchmarks/results/update_profile_<device>_<task>_<envs>.json`: device, versions,
+settings, every part's milliseconds and share of `update`, the chunk split) and prints a table to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import CompileLog, device_tag, write_json  # noqa: E402
+from train_throughput import _rollout_chunk, _versions, a2c_config  # noqa: E402
+
+from sgd_jax import train  # noqa: E402
+from sgd_jax.agents import a2c  # noqa: E402
+from sgd_jax.train.steps import newest_frames  # noqa: E402
+
+#: The update's parts, in the order they are timed and reported.
+PARTS = ("stats", "reward", "forward", "advantages", "loss", "grad", "optimizer", "update")
+
+
+def log(*args) -> None:
+    print(*args, file=sys.stderr, flush=True)
+
+
+def time_part(fn, args: tuple, repeats: int) -> dict:
+    """The first call (compile + run) and the median of `repeats` later calls of `fn(*args)` (seconds), with the
+    compile events of each span."""
+    with CompileLog() as compiles:
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        first = time.perf_counter() - t0
+        first_compiles = compiles.cut()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(*args))
+            times.append(time.perf_counter() - t0)
+        timed = compiles.cut()
+    return {
+        "first_call_s": first,
+        "median_s": statistics.median(times),
+        "min_s": min(times),
+        "repeats": repeats,
+        "compiles": {"first_call": first_compiles, "timed_calls": timed},
+    }
+
+
+def one_unroll(fns: train.TrainFns, reward_params: Any) -> tuple[Any, a2c.Batch, Any]:
+    """(one seed's state, the `a2c.Batch` the update would get from its next unroll, that unroll's transitions)."""
+    state = jax.tree.map(lambda x: x[0], jax.block_until_ready(fns.init(jax.random.PRNGKey(0))))
+    state, tr, _ = fns.rollout(state, jax.random.PRNGKey(1))
+    static = fns.static
+    policy_tr, tr = tr, newest_frames(tr, static.cfg.frame_stack)
+    reward = jax.jit(static.reward_fn)(reward_params, tr).astype(jnp.float32)
+    done = tr.done.astype(jnp.float32)
+    batch = a2c.Batch(
+        obs=policy_tr.obs,
+        next_obs=policy_tr.next_obs,
+        raw_action=tr.raw_action,
+        reward=reward,
+        termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
+        done=done,
+    )
+    return state, batch, tr
+
+
+def profile_update(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:
+    """Every part of the update, timed alone on one real unroll (module docstring)."""
+    static, cfg = fns.static, fns.cfg.a2c
+    state, batch, tr = one_unroll(fns, reward_params)
+    params, stats, key = state.params, state.obs_stats, jax.random.PRNGKey(2)
+    network, optimizer = static.network, static.optimizer
+    learned = a2c.Learned(params=params, opt_state=state.opt_state, obs_stats=stats)
+    loss = functools.partial(a2c.loss, network=network, cfg=cfg)
+
+    def forward(p, s, b):
+        out = a2c.forward(network, p, s, b.obs, cfg)
+        return out.value, out.dist.log_prob(b.raw_action), a2c.forward(network, p, s, b.next_obs, cfg).value
+
+    values, _, next_values = jax.jit(forward)(params, stats, batch)
+    grads = jax.jit(jax.grad(loss, has_aux=True))(params, stats, batch, key)[0]
+
+    def optimizer_step(g, opt_state, p):
+        updates, opt_state = optimizer.update(g, opt_state, p)
+        return optax.apply_updates(p, updates), opt_state
+
+    advantages = functools.partial(a2c.compute_advantages, discount=cfg.discount, gae_lambda=cfg.gae_lambda)
+    parts = {
+        "stats": (a2c.update_stats, (stats, batch.obs)),
+        "reward": (static.reward_fn, (reward_params, tr)),
+        "forward": (forward, (params, stats, batch)),
+        "advantages": (advantages, (batch.reward, values, next_values, batch.termination, batch.done)),
+        "loss": (loss, (params, stats, batch, key)),
+        "grad": (jax.grad(loss, has_aux=True), (params, stats, batch, key)),
+        "optimizer": (optimizer_step, (grads, state.opt_state, params)),
+        "update": (
+            functools.partial(a2c.update, network=network, optimizer=optimizer, cfg=cfg),
+            (learned, batch, key),
+        ),
+    }
+    out = {"dispatch": time_part(jax.jit(lambda x: x + 1), (jnp.zeros(()),), repeats)}
+    for name in PARTS:
+        fn, args = parts[name]
+        out[name] = time_part(jax.jit(fn), args, repeats)
+        log(f"  {name:<10} {1e3 * out[name]['median_s']:9.3f} ms")
+    floor = out["dispatch"]["median_s"]
+    for name in PARTS:
+        out[name]["ms"] = 1e3 * max(out[name]["median_s"] - floor, 0.0)
+    for name in PARTS:
+        out[name]["share_of_update"] = out[name]["ms"] / out["update"]["ms"] if out["update"]["ms"] > 0 else None
+    return out
+
+
+def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:
+    """The setup's whole chunk (seeds axis of 1) and its rollouts alone: seconds per chunk call."""
+    state = jax.block_until_ready(fns.init(jax.random.PRNGKey(0)))
+    times = []
+    with CompileLog() as compiles:  # the chunk donates its state: each call takes the last one's
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(fns.chunk(state, reward_params)[0])
+        first = time.perf_counter() - t0
+        first_compiles = compiles.cut()
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            state = jax.block_until_ready(fns.chunk(state, reward_params)[0])
+            times.append(time.perf_counter() - t0)
+        timed = compiles.cut()
+    chunk = {"first_call_s": first, "compiles": {"first_call": first_compiles, "timed_calls": timed}}
+    chunk.update(median_s=statistics.median(times), min_s=min(times), repeats=repeats)
+    one = jax.tree.map(lambda x: x[0], state)
+    rollouts = jax.jit(functools.partial(_rollout_chunk, fns=fns, updates=fns.cfg.updates_per_chunk))
+    roll = time_part(rollouts, (one, jax.random.PRNGKey(3)), repeats)
+    per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / fns.cfg.updates_per_chunk
+    return {
+        "chunk": chunk,
+        "rollouts": roll,
+        "updates_per_chunk": fns.cfg.updates_per_chunk,
+        "update_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
+        "update_ms_in_chunk": per_update_ms,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--task", default="ant_target", help="task (envs_mjx.list_tasks() or point_mass)")
+    parser.add_argument("--num-envs", type=int, default=4096, help="parallel envs (one seed)")
+    parser.add_argument("--unroll", type=int, default=5, help="unroll length")
+    parser.add_argument("--updates-per-chunk", type=int, default=20, help="A2C updates per jitted chunk")
+    parser.add_argument("--repeats", type=int, default=50, help="timed calls per part (median)")
+    parser.add_argument("--out", default=None, help="output JSON path")
+    args = parser.parse_args(argv)
+    if args.repeats < 1 or args.num_envs < 1 or args.unroll < 1 or args.updates_per_chunk < 1:
+        parser.error("--repeats, --num-envs, --unroll and --updates-per-chunk must be positive")
+
+    cfg = a2c_config(args.task, args.num_envs, args.unroll, args.updates_per_chunk, "pool")
+    fns, reward_params = train.build(cfg)
+    device = jax.devices()[0]
+    result = {
+        "device": getattr(device, "device_kind", str(device)),
+        "backend": jax.default_backend(),
+        "versions": _versions(),
+        "task": args.task,
+        "method": "dense",
+        "num_envs": args.num_envs,
+        "unroll_length": args.unroll,
+        "updates_per_chunk": args.updates_per_chunk,
+        "network": {"policy": list(cfg.network.policy_hidden_sizes), "value": list(cfg.network.value_hidden_sizes)},
+        "optimizer": cfg.a2c.optimizer,
+    }
+    log(f"device {result['device']} ({result['backend']}), {args.task}, {args.num_envs} envs, unroll {args.unroll}")
+    result["parts"] = profile_update(fns, reward_params, args.repeats)
+    result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10))
+    steady = [result["parts"][n]["compiles"]["timed_calls"] for n in ("dispatch", *PARTS)]
+    steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in ("chunk", "rollouts")]
+    result["steady_compiles"] = sum(span["backend_compiles"] for span in steady)
+    c = result["chunk"]
+    log(
+        f"dispatch {1e3 * result['parts']['dispatch']['median_s']:.3f} ms; update alone "
+        f"{result['parts']['update']['ms']:.3f} ms, in the chunk {c['update_ms_in_chunk']:.3f} ms "
+        f"({100 * c['update_share_of_chunk']:.1f}% of the chunk); steady compiles {result['steady_compiles']}"
+    )
+    for name in PARTS:
+        share = result["parts"][name]["share_of_update"]
+        log(f"  {name:<10} {result['parts'][name]['ms']:9.3f} ms  {'' if share is None else f'{100 * share:5.1f}%'}")
+    out = Path(
+        args.out
+        or Path(__file__).resolve().parent
+        / "results"
+        / f"update_profile_{device_tag()}_{args.task}_{args.num_envs}.json"
+    )
+    write_json(result, out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
