@@ -84,3 +84,51 @@ def test_a2c_fields_reach_every_rl_run_and_the_normaliser_stays_bc_s(tmp_path):
     with pytest.raises(InputError, match=r"a2c=\{\} vs \{'unroll_length': 20\}"):
         _check_run_dir(run, LearnConfig(task="point_mass", trajectories="x", n_goals=2, a2c={"unroll_length": 20}),
                        resume=True)  # fmt: skip
+
+
+def test_task_defaults_sit_between_the_preset_and_the_callers_fields(tmp_path):
+    from sgd_jax.core.errors import InputError
+    from sgd_jax.pipeline import curves
+    from sgd_jax.pipeline.learn import TASK_A2C, LearnConfig, _check_run_dir, _rl_config
+    from sgd_jax.pipeline.stages import StageResult
+
+    measured = TASK_A2C[("ball_maze", "default")]
+    cfg = LearnConfig(task="ball_maze", trajectories="x", n_goals=4)
+    assert cfg.rl_a2c == measured and cfg.a2c == {}
+    assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, preset="paper").rl_a2c == {}  # not measured
+    assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, task_defaults=False).rl_a2c == {}
+    mine = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, a2c={"learning_rate": 5e-4})
+    assert mine.rl_a2c == {**measured, "learning_rate": 5e-4}  # the caller's field wins, the rest stay measured
+    stage = StageResult(path=tmp_path / "bc", record={}, built=False)
+    run_cfg = _rl_config(mine, "a2c", {"bc": stage})
+    preset = curves.rl_config("ball_maze", "a2c", "default", env={}, bc="bc", model=None, seeds=1, total_steps=1)
+    assert (run_cfg.a2c.unroll_length, run_cfg.a2c.gae_lambda, run_cfg.a2c.learning_rate) == (20, 1.0, 5e-4)
+    assert run_cfg.a2c.num_envs == preset.a2c.num_envs and run_cfg.a2c.entropy_coef == preset.a2c.entropy_coef
+    # the record holds what RL trains with; a ball_maze run recorded before the task defaults refuses them, by name
+    run = tmp_path / "run"
+    _check_run_dir(run, cfg, resume=False)
+    assert json.loads((run / "learn.json").read_text())["rl_a2c"] == measured
+    _check_run_dir(run, cfg, resume=True)
+    old = json.loads((run / "learn.json").read_text())
+    del old["rl_a2c"], old["task_defaults"]
+    (run / "learn.json").write_text(json.dumps(old))
+    with pytest.raises(InputError, match=r"rl_a2c=\{\} vs \{'unroll_length': 20"):
+        _check_run_dir(run, cfg, resume=True)
+    _check_run_dir(run, LearnConfig(task="ball_maze", trajectories="x", n_goals=4, task_defaults=False), resume=True)
+
+
+def test_the_committed_demonstrations_are_a_valid_solved_ball_maze_set():
+    """`experiments/data/ball_maze_mpc48` (the README's learn example): 48 MPC episodes on ball_maze states, each
+    ending at the goal, accepted by learn's own checks against today's task; its fingerprint pins its contents."""
+    import numpy as np
+
+    from sgd_jax import data
+    from sgd_jax.pipeline.learn import LearnConfig, _check_set
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "data" / "ball_maze_mpc48"
+    tset = data.load(path)
+    assert tset.task == "ball_maze" and len(tset.lengths) == 48 and tuple(tset.fields["obs"].shape[1:]) == (6,)
+    ends = np.cumsum(tset.lengths) - 1
+    assert np.all(tset.fields["reward"][ends] == 1.0) and tset.fields["reward"].sum() == 48  # every one solved
+    _check_set(LearnConfig(task="ball_maze", trajectories=str(path), n_goals=4), tset)
+    assert data.fingerprint(tset) == "8c073600fc495df9b2121522b5dd7f69ab222e91a27fc363dddf76058ebcdc81"

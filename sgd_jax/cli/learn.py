@@ -42,9 +42,14 @@ def build_parser(task: str | None) -> ArgumentParser:
     p.add_argument("--seeds", type=int, default=1, help="seeds per method (one vmapped program)")
     p.add_argument("--eval-episodes", type=int, default=64, help="evaluation episodes a seed (BC and final)")
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each RL run may train in this call")
+    p.add_argument(
+        "--no-task-defaults",
+        action="store_true",
+        help="the preset's A2C values alone, without the task's measured ones (sgd_jax.pipeline.learn.TASK_A2C)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    title = "a2c (every RL run; a flag not given keeps the preset's value)"
+    title = "a2c (every RL run; a flag not given keeps the task's measured value, else the preset's)"
     add_dataclass_args(p, A2CConfig, "a2c.", skip=BC_SHARED_A2C, title=title)
     if task is not None and task in all_tasks():
         add_dataclass_args(p, task_config_class(task), "env.", title=f"env ({task} config)")
@@ -72,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
         compare=tuple(args.compare), preset=args.preset, subgoal_preset=args.subgoal_preset, budget=args.budget,
         seeds=args.seeds, env=env, a2c=a2c, eval_episodes=args.eval_episodes, time_limit=args.time_limit,
+        task_defaults=not args.no_task_defaults,
     )  # fmt: skip
     out = learn(cfg, args.run_dir, resume=args.resume, progress=not args.quiet)
     print(json.dumps(out, indent=2))

@@ -26,9 +26,19 @@ from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
 from sgd_jax.pipeline import curves, stages
 
-__all__ = ["CONFIG_FILE", "LearnConfig", "learn"]
+__all__ = ["CONFIG_FILE", "TASK_A2C", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
+
+#: A2C fields that measured best for `learn` on (task, preset), under the preset's own and over-ridden by the
+#: caller's (`LearnConfig.a2c`); `LearnConfig.task_defaults=False` leaves them out. ball_maze at the default preset
+#: (RESULTS.md, "Why RL unlearns the clone on the MPC set"): from 48 MPC trajectories, 3 seeds x 600k env steps on a
+#: 2-core CPU, A3C's update (n-step returns over t_max = 20) at a third of the preset's step size kept and improved
+#: the clone (sub-goal reward: mode success 0.99, episodes 956 -> 332 steps), where the preset's GAE(0.95) over
+#: 5-step unrolls lost it (0.01-0.03 sampled) at either step size and A3C's update at the preset's step size halved it.
+TASK_A2C: dict[tuple[str, str], dict[str, Any]] = {
+    ("ball_maze", "default"): {"unroll_length": 20, "gae_lambda": 1.0, "learning_rate": 1e-4},
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,7 +50,8 @@ class LearnConfig:
     preset: network, BC, V_hat and A2C sizes; subgoal_preset: the sub-goal schedule (default: `preset`);
     budget: env steps per seed (default: the preset's); seeds: seeds per method (one vmapped program);
     env: the task's options (e.g. ``{"obs_type": "state"}``); a2c: A2C fields of every RL run (e.g.
-    ``{"unroll_length": 20, "gae_lambda": 1.0}``; not the observation normaliser's, which BC shares);
+    ``{"unroll_length": 20, "gae_lambda": 1.0}``; not the observation normaliser's, which BC shares), over the
+    task's measured defaults (`TASK_A2C`) unless task_defaults is False (then over the preset alone);
     eval_episodes: per seed, for BC's and the final
     evaluations; time_limit: seconds each RL run may train in this call (0: no limit)."""
 
@@ -57,6 +68,12 @@ class LearnConfig:
     a2c: dict = dataclasses.field(default_factory=dict)
     eval_episodes: int = 64
     time_limit: float = 0.0
+    task_defaults: bool = True
+
+    @property
+    def rl_a2c(self) -> dict[str, Any]:
+        """The A2C fields every RL run gets over the preset: the task's measured defaults, then `a2c`."""
+        return {**(TASK_A2C.get((self.task, self.preset), {}) if self.task_defaults else {}), **self.a2c}
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -90,16 +107,23 @@ class LearnConfig:
         return {kind: s for kind, s in out.items() if kind in needed}
 
 
+#: Record fields a resume may change: how long this call trains; whether the task defaults apply (what they change,
+#: `rl_a2c`, is compared).
+_UNCOMPARED = ("time_limit", "task_defaults")
+
+
 def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
     record = run_dir / CONFIG_FILE
-    mine = jsonable(dataclasses.asdict(cfg))
+    mine = jsonable({**dataclasses.asdict(cfg), "rl_a2c": cfg.rl_a2c})
     if record.is_file():
-        # a field added after that run was recorded holds its default there
+        # a field added after that run was recorded holds its default there; a run recorded before the task
+        # defaults existed trained with `a2c` alone
+        recorded = read_json(record, "learn config")
         theirs = {**jsonable(dataclasses.asdict(LearnConfig(cfg.task, cfg.trajectories, cfg.n_goals))),
-                  **read_json(record, "learn config")}  # fmt: skip
+                  "rl_a2c": recorded.get("a2c", {}), **recorded}  # fmt: skip
         if not resume:
             raise InputError(f"{run_dir} already holds a learn run: continue it with --resume or choose another")
-        diff = sorted(k for k in set(mine) | set(theirs) if k != "time_limit" and mine.get(k) != theirs.get(k))
+        diff = sorted(k for k in set(mine) | set(theirs) if k not in _UNCOMPARED and mine.get(k) != theirs.get(k))
         if diff:
             pairs = ", ".join(f"{k}={theirs.get(k)!r} vs {mine.get(k)!r}" for k in diff)
             raise InputError(f"{run_dir} holds a learn run of another config (there vs here: {pairs})")
@@ -117,7 +141,7 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
 
     for method in cfg.methods:
         # a bad field: ValueError
-        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.a2c))
+        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.rl_a2c))
     env = train.make_env(cfg.task, run_cfg.env)
     try:
         check_set(tset, run_cfg, env, obs_spec(env))
@@ -137,11 +161,11 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
     if cfg.budget is not None:
         total = cfg.budget * cfg.seeds
     else:  # the preset's budget is per run: scale it by the seeds like an explicit one
-        preset = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.a2c))
+        preset = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.rl_a2c))
         total = preset.total_steps * cfg.seeds
     return curves.rl_config(
         cfg.task, method, cfg.preset, env=dict(cfg.env), bc=st["bc"].path, model=st[kind].path if kind else None,
-        seeds=cfg.seeds, total_steps=total, a2c=dict(cfg.a2c), time_limit=cfg.time_limit,
+        seeds=cfg.seeds, total_steps=total, a2c=dict(cfg.rl_a2c), time_limit=cfg.time_limit,
         eval_episodes=cfg.eval_episodes,
     )  # fmt: skip
 
@@ -181,7 +205,8 @@ def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = F
         st[kind] = stages.ensure(run_dir / "stages", kind, cfg.trajectories, s, progress=progress, tset=tset)
         times[kind] = time.perf_counter() - t0
         _say(f"stage {i}/{n}: {kind} {'built' if st[kind].built else 'reused'} in {times[kind]:.1f} s", progress)
-    out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "stages": {}, "methods": {}}
+    out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "a2c": cfg.rl_a2c, "stages": {},
+                           "methods": {}}  # fmt: skip
     out["stages"] = {k: {"path": str(v.path), "seconds_this_call": times[k]} for k, v in st.items()}
     out["bc"] = {k: st["bc"].summary["eval"][k] for k in curves.METRICS}
     if "eval_sampled" in st["bc"].summary:  # a BC stage built before BC evaluated its sampled actions has none
