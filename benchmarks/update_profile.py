@@ -11,16 +11,19 @@ update (`sgd_jax.agents.a2c.update`); the parts, in order:
 * `loss`: the whole loss, forward included (`a2c.loss`);
 * `grad`: its gradient (`jax.grad` of the loss: forward + backward);
 * `optimizer`: clipping + Adam / RMSProp on a given gradient and applying it (`optimizer.update`, `apply_updates`);
-* `update`: `a2c.update`, statistics first, as the chunk calls it: every part but `reward`.
+* `update`: `a2c.update`, statistics first, as the chunk calls it.
 
 Each part is one jitted function called back to back on the same inputs (one seed, the unroll of a real rollout
-from the setup's initial state); a part's figure is its median call time minus the median of an empty jitted call
-(`dispatch`, also reported: the host's launch cost, which a chunk's `lax.scan` does not pay per update). Beside them,
-the same setup's chunk (`updates_per_chunk` x (rollout + update), `a2c_chunk` of `train_throughput.py`) and its
-rollouts alone, so the update's share of a chunk reads as (chunk - rollouts) / chunk. Parts overlap (`loss`
-contains `forward` and `advantages`, `grad` contains `loss`, `update` contains everything): they say what
-dominates, not a sum. Compile events are counted per part (`_common.CompileLog`); `steady_compiles` sums the timed
-calls' backend compiles (0 is the claim).
+from the setup's initial state; `stats` only where the update runs it: float observations, `normalize_observations`
+on). A part's figure (`ms`) is its median call time less its own `floor`: the median of a jitted call with the same
+inputs returning zeros of the same outputs (the host's launch, argument and result handling, which a chunk's
+`lax.scan` does not pay per update; `dispatch` is the floor of a scalar call). Beside them, the same setup's chunk
+(`updates_per_chunk` x (rollout + reward + update), `a2c_chunk` of `train_throughput.py`) and its rollouts alone:
+(chunk - rollouts) / chunk is the share of everything that is not acting (the reward, its diagnostics, the episode
+metrics and the update), `non_rollout_ms_per_update` the same per update. Parts overlap (`loss` contains `forward`
+and `advantages`, `grad` contains `loss`, `update` contains every part but `reward`): they say what dominates, not
+a sum. Compile events are counted per part (`_common.CompileLog`; each part is jitted afresh, so its first call
+compiles); `steady_compiles` sums the timed calls' backend compiles (0 is the claim).
 
     python benchmarks/update_profile.py --task ant_target --num-envs 4096            # one GPU
     python benchmarks/update_profile.py --task point_mass --num-envs 16 --repeats 5  # a CPU, seconds
@@ -136,17 +139,23 @@ def profile_update(fns: train.TrainFns, reward_params: Any, repeats: int) -> dic
             (learned, batch, key),
         ),
     }
+    if not (cfg.normalize_observations and jnp.issubdtype(batch.obs.dtype, jnp.floating)):
+        del parts["stats"]  # the update does not run it
     out = {"dispatch": time_part(jax.jit(lambda x: x + 1), (jnp.zeros(()),), repeats)}
-    for name in PARTS:
-        fn, args = parts[name]
-        out[name] = time_part(jax.jit(fn), args, repeats)
-        log(f"  {name:<10} {1e3 * out[name]['median_s']:9.3f} ms")
-    floor = out["dispatch"]["median_s"]
-    for name in PARTS:
-        out[name]["ms"] = 1e3 * max(out[name]["median_s"] - floor, 0.0)
-    for name in PARTS:
+    for name, (fn, args) in parts.items():
+        out[name] = time_part(jax.jit(lambda *a, fn=fn: fn(*a)), args, repeats)  # a fresh function: it compiles
+        out[name]["floor"] = time_part(_floor(fn, args), args, repeats)
+        out[name]["ms"] = 1e3 * (out[name]["median_s"] - out[name]["floor"]["median_s"])
+        log(f"  {name:<10} {1e3 * out[name]['median_s']:9.3f} ms, floor {1e3 * out[name]['floor']['median_s']:.3f}")
+    for name in parts:
         out[name]["share_of_update"] = out[name]["ms"] / out["update"]["ms"] if out["update"]["ms"] > 0 else None
     return out
+
+
+def _floor(fn, args: tuple):
+    """A jitted call taking `args` and returning zeros shaped like `fn(*args)`: the part's cost without its work."""
+    shapes = jax.eval_shape(fn, *args)
+    return jax.jit(lambda *a: jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes))
 
 
 def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:
@@ -173,8 +182,8 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
         "chunk": chunk,
         "rollouts": roll,
         "updates_per_chunk": fns.cfg.updates_per_chunk,
-        "update_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
-        "update_ms_in_chunk": per_update_ms,
+        "non_rollout_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
+        "non_rollout_ms_per_update": per_update_ms,
     }
 
 
@@ -208,16 +217,20 @@ def main(argv: list[str] | None = None) -> int:
     log(f"device {result['device']} ({result['backend']}), {args.task}, {args.num_envs} envs, unroll {args.unroll}")
     result["parts"] = profile_update(fns, reward_params, args.repeats)
     result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10))
-    steady = [result["parts"][n]["compiles"]["timed_calls"] for n in ("dispatch", *PARTS)]
+    parts = [n for n in PARTS if n in result["parts"]]
+    steady = [result["parts"]["dispatch"]["compiles"]["timed_calls"]]
+    steady += [span for n in parts for span in (result["parts"][n], result["parts"][n]["floor"])]
+    steady = [span["compiles"]["timed_calls"] if "compiles" in span else span for span in steady]
     steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in ("chunk", "rollouts")]
     result["steady_compiles"] = sum(span["backend_compiles"] for span in steady)
     c = result["chunk"]
     log(
         f"dispatch {1e3 * result['parts']['dispatch']['median_s']:.3f} ms; update alone "
-        f"{result['parts']['update']['ms']:.3f} ms, in the chunk {c['update_ms_in_chunk']:.3f} ms "
-        f"({100 * c['update_share_of_chunk']:.1f}% of the chunk); steady compiles {result['steady_compiles']}"
+        f"{result['parts']['update']['ms']:.3f} ms; in the chunk, all but the rollouts "
+        f"{c['non_rollout_ms_per_update']:.3f} ms an update ({100 * c['non_rollout_share_of_chunk']:.1f}% of the "
+        f"chunk); steady compiles {result['steady_compiles']}"
     )
-    for name in PARTS:
+    for name in parts:
         share = result["parts"][name]["share_of_update"]
         log(f"  {name:<10} {result['parts'][name]['ms']:9.3f} ms  {'' if share is None else f'{100 * share:5.1f}%'}")
     out = Path(

@@ -100,12 +100,13 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     with jax.disable_jit(False):
         assert update_profile.main([*argv, "--out", str(out)]) == 0
     result = json.loads(out.read_text())
-    assert set(result["parts"]) == {"dispatch", *update_profile.PARTS}
+    assert set(result["parts"]) == {"dispatch", *update_profile.PARTS}  # point_mass: float states, normalised
     for name in update_profile.PARTS:
         part = result["parts"][name]
-        assert part["repeats"] == 2 and part["ms"] >= 0 and part["min_s"] <= part["median_s"]
-    assert sum(result["parts"][n]["compiles"]["first_call"]["backend_compiles"] for n in update_profile.PARTS) > 0
-    assert result["parts"]["update"]["share_of_update"] == 1.0
+        assert part["repeats"] == 2 and part["floor"]["repeats"] == 2
+        assert part["ms"] == pytest.approx(1e3 * (part["median_s"] - part["floor"]["median_s"]))
+        assert part["compiles"]["first_call"]["backend_compiles"] >= 1  # jitted afresh: its first call compiled
+    assert result["parts"]["update"]["share_of_update"] in (1.0, None)  # None: no time left above the floor
     assert result["steady_compiles"] == 0 and result["chunk"]["chunk"]["compiles"]["first_call"]["backend_compiles"]
     assert result["chunk"]["updates_per_chunk"] == 2 and result["num_envs"] == 4 and result["device"]
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser

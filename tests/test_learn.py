@@ -92,11 +92,14 @@ def test_task_defaults_sit_between_the_preset_and_the_callers_fields(tmp_path):
     from sgd_jax.pipeline.learn import TASK_A2C, LearnConfig, _check_run_dir, _rl_config
     from sgd_jax.pipeline.stages import StageResult
 
-    measured = TASK_A2C[("ball_maze", "default")]
+    measured = TASK_A2C[("ball_maze", "default", "state")]
     cfg = LearnConfig(task="ball_maze", trajectories="x", n_goals=4)
     assert cfg.rl_a2c == measured and cfg.a2c == {}
     assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, preset="paper").rl_a2c == {}  # not measured
     assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, task_defaults=False).rl_a2c == {}
+    pixels = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, env={"obs_type": "pixels"})
+    assert pixels.rl_a2c == {}  # measured on states only
+    assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, env={"obs_type": "state"}).rl_a2c == measured
     mine = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, a2c={"learning_rate": 5e-4})
     assert mine.rl_a2c == {**measured, "learning_rate": 5e-4}  # the caller's field wins, the rest stay measured
     stage = StageResult(path=tmp_path / "bc", record={}, built=False)
@@ -112,9 +115,16 @@ def test_task_defaults_sit_between_the_preset_and_the_callers_fields(tmp_path):
     old = json.loads((run / "learn.json").read_text())
     del old["rl_a2c"], old["task_defaults"]
     (run / "learn.json").write_text(json.dumps(old))
-    with pytest.raises(InputError, match=r"rl_a2c=\{\} vs \{'unroll_length': 20"):
+    with pytest.raises(InputError, match=r"rl_a2c=\{\} vs \{'unroll_length': 20.*resume with --no-task-defaults"):
         _check_run_dir(run, cfg, resume=True)
     _check_run_dir(run, LearnConfig(task="ball_maze", trajectories="x", n_goals=4, task_defaults=False), resume=True)
+    # the same fields asked for another way train the same: resumed (the record compares rl_a2c, not how)
+    explicit = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, task_defaults=False, a2c=dict(measured))
+    _check_run_dir(tmp_path / "run2", cfg, resume=False)
+    _check_run_dir(tmp_path / "run2", explicit, resume=True)
+    with pytest.raises(InputError, match=r"rl_a2c="):  # and a changed field is refused
+        _check_run_dir(tmp_path / "run2", LearnConfig(task="ball_maze", trajectories="x", n_goals=4,
+                                                     a2c={"learning_rate": 3e-4}), resume=True)  # fmt: skip
 
 
 def test_the_committed_demonstrations_are_a_valid_solved_ball_maze_set():
@@ -132,3 +142,20 @@ def test_the_committed_demonstrations_are_a_valid_solved_ball_maze_set():
     assert np.all(tset.fields["reward"][ends] == 1.0) and tset.fields["reward"].sum() == 48  # every one solved
     _check_set(LearnConfig(task="ball_maze", trajectories=str(path), n_goals=4), tset)
     assert data.fingerprint(tset) == "8c073600fc495df9b2121522b5dd7f69ab222e91a27fc363dddf76058ebcdc81"
+
+
+def test_the_no_task_defaults_flag_reaches_the_config(monkeypatch, capsys):
+    seen = []
+
+    def fake_learn(cfg, run_dir, resume, progress):
+        seen.append(cfg)
+        return {"bc": {"success_rate": 0.0}, "methods": {}}
+
+    monkeypatch.setattr(learn_cli, "learn", fake_learn)
+    base = ["--task", "ball_maze", "--trajectories", "x", "--n-goals", "4", "--run-dir", "r", "--quiet"]
+    assert learn_cli.main(base) == 0 and learn_cli.main([*base, "--no-task-defaults"]) == 0
+    assert learn_cli.main([*base, "--a2c.learning-rate", "5e-4"]) == 0
+    capsys.readouterr()
+    assert seen[0].task_defaults and seen[0].rl_a2c["unroll_length"] == 20
+    assert not seen[1].task_defaults and seen[1].rl_a2c == {}
+    assert seen[2].a2c == {"learning_rate": 5e-4} and seen[2].rl_a2c["learning_rate"] == 5e-4

@@ -97,12 +97,14 @@ def test_rendered_batch_equals_the_pixel_envs_own_observations(rollout, envs):
     with jax.disable_jit(False):  # as the learners call it: inside their jitted steps
         rendered = np.asarray(jax.jit(obs_fn)(jnp.asarray(states)))  # [N, T, 84, 84, 3] in one batch
     assert rendered.dtype == np.uint8
-    # from the same state arrays, exactly the frames the pixel env's own renderer draws
+    # plumbing: from the same state arrays, the learners' transform (batched, reshaped) draws exactly the frames of
+    # the pixel env's own renderer, frame by frame
     with jax.disable_jit(False):
         direct = np.asarray(jax.jit(jax.vmap(jax.vmap(pixel_env.render_state_obs)))(jnp.asarray(states)))
     np.testing.assert_array_equal(rendered, direct)
-    # against the frames the pixel env showed in its steps: the same pixels, up to float rounding at the uint8 quantisation: a jitted batch and the env's own steps may
-    # fuse differently (on some CPUs 2 of 1.5M values differ by one level); anything more is a rendering difference
+    # against the frames the pixel env showed in its steps: the same pixels, up to float rounding at the uint8
+    # quantisation (its states come from its own steps, not the state env's): the two programs may fuse
+    # differently (on some CPUs 2 of 1.5M values differ by one level); anything more is a rendering difference
     diff = np.abs(rendered.astype(np.int16) - frames.astype(np.int16))
     assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-5 * diff.size, (diff.max(), np.count_nonzero(diff))
     assert len({f.tobytes() for f in frames.reshape(-1, 84 * 84 * 3)}) > N  # the ball moved: not one frame a start

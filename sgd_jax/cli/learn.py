@@ -2,13 +2,16 @@
 
     python -m sgd_jax.learn --task ball_maze --env.obs_type state --trajectories sets/ball_maze_mpc --n-goals 4 \\
         --run-dir runs/learn-ball_maze [--compare a2c] [--preset default] [--budget STEPS] [--seeds N] [--resume] \\
-        [--a2c.unroll-length 20 --a2c.gae-lambda 1.0 ...]
+        [--a2c.learning-rate 3e-4 ...] [--no-task-defaults]
 
 Sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL on the sparse + gated sub-goal reward
 (`--method subgoal_svdd`, eq:1classextreward), each stage a sub-directory of RUN/stages/ that a rerun reuses when
 complete (keyed by the set's fingerprint and the stage's settings) and continues when stopped; `--compare a2c`
-trains the BC + sparse baseline beside it at the same budget. Prints the progress of every stage and, at the end,
-each method's success rate, episode length and discounted return (RUN/summary.json).
+trains the BC + sparse baseline beside it at the same budget. Every RL run's A2C fields are the preset's, then the
+task's measured ones (`sgd_jax.pipeline.learn.TASK_A2C`; ball_maze on states at the default preset: t_max 20,
+lambda 1, step size 1e-4; `--no-task-defaults` leaves them out), then the `--a2c.FIELD` flags given. Prints the
+progress of every stage and, at the end, each method's success rate, episode length and discounted return
+(RUN/summary.json).
 """
 
 from __future__ import annotations

@@ -30,14 +30,15 @@ __all__ = ["CONFIG_FILE", "TASK_A2C", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
 
-#: A2C fields that measured best for `learn` on (task, preset), under the preset's own and over-ridden by the
+#: A2C fields that measured best for `learn` on (task, preset, obs_type: the env's `obs_type` option, "state" where
+#: not given), under the preset's own and over-ridden by the
 #: caller's (`LearnConfig.a2c`); `LearnConfig.task_defaults=False` leaves them out. ball_maze at the default preset
 #: (RESULTS.md, "Why RL unlearns the clone on the MPC set"): from 48 MPC trajectories, 3 seeds x 600k env steps on a
 #: 2-core CPU, A3C's update (n-step returns over t_max = 20) at a third of the preset's step size kept and improved
 #: the clone (sub-goal reward: mode success 0.99, episodes 956 -> 332 steps), where the preset's GAE(0.95) over
-#: 5-step unrolls lost it (0.01-0.03 sampled) at either step size and A3C's update at the preset's step size halved it.
-TASK_A2C: dict[tuple[str, str], dict[str, Any]] = {
-    ("ball_maze", "default"): {"unroll_length": 20, "gae_lambda": 1.0, "learning_rate": 1e-4},
+#: 5-step unrolls lost it (0.00-0.03 sampled) at either step size and A3C's update at the preset's step size halved it.
+TASK_A2C: dict[tuple[str, str, str], dict[str, Any]] = {
+    ("ball_maze", "default", "state"): {"unroll_length": 20, "gae_lambda": 1.0, "learning_rate": 1e-4},
 }
 
 
@@ -73,7 +74,8 @@ class LearnConfig:
     @property
     def rl_a2c(self) -> dict[str, Any]:
         """The A2C fields every RL run gets over the preset: the task's measured defaults, then `a2c`."""
-        return {**(TASK_A2C.get((self.task, self.preset), {}) if self.task_defaults else {}), **self.a2c}
+        key = (self.task, self.preset, str(self.env.get("obs_type", "state")))
+        return {**(TASK_A2C.get(key, {}) if self.task_defaults else {}), **self.a2c}
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -107,9 +109,9 @@ class LearnConfig:
         return {kind: s for kind, s in out.items() if kind in needed}
 
 
-#: Record fields a resume may change: how long this call trains; whether the task defaults apply (what they change,
-#: `rl_a2c`, is compared).
-_UNCOMPARED = ("time_limit", "task_defaults")
+#: Record fields a resume may change: how long this call trains; how the A2C fields were asked for (the caller's
+#: `a2c`, whether the task defaults apply): what RL trains with, `rl_a2c`, is compared.
+_UNCOMPARED = ("time_limit", "a2c", "task_defaults")
 
 
 def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
@@ -126,7 +128,11 @@ def _check_run_dir(run_dir: Path, cfg: LearnConfig, resume: bool) -> None:
         diff = sorted(k for k in set(mine) | set(theirs) if k not in _UNCOMPARED and mine.get(k) != theirs.get(k))
         if diff:
             pairs = ", ".join(f"{k}={theirs.get(k)!r} vs {mine.get(k)!r}" for k in diff)
-            raise InputError(f"{run_dir} holds a learn run of another config (there vs here: {pairs})")
+            hint = ""
+            if "rl_a2c" in diff and cfg.task_defaults and cfg.rl_a2c != cfg.a2c:
+                hint = (f"; this call adds the task's measured A2C fields {cfg.rl_a2c} (TASK_A2C): resume with "
+                        f"--no-task-defaults and the --a2c.FIELD flags of the run's own rl_a2c")  # fmt: skip
+            raise InputError(f"{run_dir} holds a learn run of another config (there vs here: {pairs}){hint}")
     elif run_dir.exists() and any(run_dir.iterdir()):
         raise InputError(f"{run_dir} exists and is not a learn run directory: choose another --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -205,7 +211,7 @@ def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = F
         st[kind] = stages.ensure(run_dir / "stages", kind, cfg.trajectories, s, progress=progress, tset=tset)
         times[kind] = time.perf_counter() - t0
         _say(f"stage {i}/{n}: {kind} {'built' if st[kind].built else 'reused'} in {times[kind]:.1f} s", progress)
-    out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "a2c": cfg.rl_a2c, "stages": {},
+    out: dict[str, Any] = {"task": cfg.task, "trajectories": cfg.trajectories, "rl_a2c": cfg.rl_a2c, "stages": {},
                            "methods": {}}  # fmt: skip
     out["stages"] = {k: {"path": str(v.path), "seconds_this_call": times[k]} for k, v in st.items()}
     out["bc"] = {k: st["bc"].summary["eval"][k] for k in curves.METRICS}
