@@ -288,6 +288,16 @@ def test_readme_command_lines_parse():
         task = argv[argv.index("--task") + 1] if module is experts_cli and argv[0] == "train" else None
         parser = module.build_parser(task) if module is experts_cli else module.build_parser()
         assert isinstance(parser.parse_args(argv), argparse.Namespace), line
+    from sgd_jax.cli import learn as learn_cli
+
+    for line in (
+        "--task ball_maze --trajectories experiments/data/ball_maze_mpc48 --n-goals 4 --compare a2c --seeds 2 "
+        "--budget 600000 --eval-episodes 32 --run-dir runs/learn_ball_maze",
+        "--task ball_maze --env.obs_type state --trajectories sets/ball_maze_rl --n-goals 4 --compare a2c "
+        "--budget 1000000 --no-task-defaults --run-dir runs/learn-ball_maze",
+    ):
+        argv = line.split()
+        learn_cli.build_parser("ball_maze").parse_args(argv)
     for line in (
         "--task ant_target --method dense --preset default --run-dir runs/ant_target_dense",
         "--task ant_target --method subgoal_svdd --reward-kw model_dir=runs/subgoals --seeds 3",
@@ -295,6 +305,17 @@ def test_readme_command_lines_parse():
     ):
         argv = line.split()
         train_cli.build_parser(train_cli.known_task(argv)).parse_args(argv)
+
+
+def test_ci_runs_the_readmes_first_two_commands():
+    """`.ci/run` runs exactly the README's first two commands (install + main job, the tests), in order."""
+    import re
+
+    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    first, second = blocks[0].strip(), blocks[1].strip()
+    assert first.startswith("python3 -m venv .venv && .venv/bin/pip install") and "\n" not in first
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    assert first in ci and second in ci and ci.index(first) < ci.index(second)
 
 
 # ------------------------------------------------------------------------------------------------------------------

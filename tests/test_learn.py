@@ -100,12 +100,13 @@ def test_task_defaults_sit_between_the_preset_and_the_callers_fields(tmp_path):
     pixels = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, env={"obs_type": "pixels"})
     assert pixels.rl_a2c == {}  # measured on states only
     assert LearnConfig(task="ball_maze", trajectories="x", n_goals=4, env={"obs_type": "state"}).rl_a2c == measured
-    mine = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, a2c={"learning_rate": 5e-4})
-    assert mine.rl_a2c == {**measured, "learning_rate": 5e-4}  # the caller's field wins, the rest stay measured
+    mine = LearnConfig(task="ball_maze", trajectories="x", n_goals=4, a2c={"gae_lambda": 0.9, "learning_rate": 5e-4})
+    assert mine.rl_a2c == {**measured, "gae_lambda": 0.9, "learning_rate": 5e-4}  # the caller's fields win
     stage = StageResult(path=tmp_path / "bc", record={}, built=False)
     run_cfg = _rl_config(mine, "a2c", {"bc": stage})
     preset = curves.rl_config("ball_maze", "a2c", "default", env={}, bc="bc", model=None, seeds=1, total_steps=1)
-    assert (run_cfg.a2c.unroll_length, run_cfg.a2c.gae_lambda, run_cfg.a2c.learning_rate) == (20, 1.0, 5e-4)
+    assert measured["unroll_length"] == 20 and measured["gae_lambda"] == 1.0
+    assert (run_cfg.a2c.unroll_length, run_cfg.a2c.gae_lambda, run_cfg.a2c.learning_rate) == (20, 0.9, 5e-4)
     assert run_cfg.a2c.num_envs == preset.a2c.num_envs and run_cfg.a2c.entropy_coef == preset.a2c.entropy_coef
     # the record holds what RL trains with; a ball_maze run recorded before the task defaults refuses them, by name
     run = tmp_path / "run"

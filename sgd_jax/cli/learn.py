@@ -9,7 +9,7 @@ Sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL on the sparse + gated
 complete (keyed by the set's fingerprint and the stage's settings) and continues when stopped; `--compare a2c`
 trains the BC + sparse baseline beside it at the same budget. Every RL run's A2C fields are the preset's, then the
 task's measured ones (`sgd_jax.pipeline.learn.TASK_A2C`; ball_maze on states at the default preset: t_max 20,
-lambda 1, step size 1e-4; `--no-task-defaults` leaves them out), then the `--a2c.FIELD` flags given. Prints the
+lambda 1; `--no-task-defaults` leaves them out), then the `--a2c.FIELD` flags given. Prints the
 progress of every stage and, at the end, each method's success rate, episode length and discounted return
 (RUN/summary.json).
 """
