@@ -53,7 +53,7 @@ from train_throughput import _rollout_chunk, _versions, a2c_config  # noqa: E402
 
 from sgd_jax import train  # noqa: E402
 from sgd_jax.agents import a2c  # noqa: E402
-from sgd_jax.train.steps import newest_frames  # noqa: E402
+from sgd_jax.train.steps import newest_frames, unroll_batch  # noqa: E402
 
 #: The update's parts, in the order they are timed and reported.
 PARTS = ("stats", "reward", "forward", "advantages", "loss", "grad", "optimizer", "update")
@@ -93,16 +93,7 @@ def one_unroll(fns: train.TrainFns, reward_params: Any) -> tuple[Any, a2c.Batch,
     static = fns.static
     policy_tr, tr = tr, newest_frames(tr, static.cfg.frame_stack)
     reward = jax.jit(static.reward_fn)(reward_params, tr).astype(jnp.float32)
-    done = tr.done.astype(jnp.float32)
-    batch = a2c.Batch(
-        obs=policy_tr.obs,
-        next_obs=policy_tr.next_obs,
-        raw_action=tr.raw_action,
-        reward=reward,
-        termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
-        done=done,
-    )
-    return state, batch, tr
+    return state, unroll_batch(policy_tr, tr, reward), tr  # the dense method gives no policy advantages
 
 
 def profile_update(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:

@@ -188,15 +188,7 @@ def update(state: TrainState, reward_params: Any, *, static: Static) -> tuple[Tr
         raise ValueError(f"reward_fn must return one reward per step {tr.reward.shape}, got {reward.shape}")
     done = tr.done.astype(jnp.float32)
     progress, shaping = _reward_diagnostics(static.reward_fn, reward_params, tr, state.progress)
-    batch = a2c.Batch(
-        obs=policy_tr.obs,
-        next_obs=policy_tr.next_obs,
-        raw_action=tr.raw_action,
-        reward=reward,
-        termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
-        done=done,
-        policy_advantage=_policy_advantage(static.reward_fn, reward_params, tr),
-    )
+    batch = unroll_batch(policy_tr, tr, reward, _policy_advantage(static.reward_fn, reward_params, tr))
     learned = a2c.Learned(params=state.params, opt_state=state.opt_state, obs_stats=state.obs_stats)
     learned, metrics = a2c.update(
         learned, batch, loss_key, network=static.network, optimizer=static.optimizer, cfg=static.cfg.a2c
@@ -212,6 +204,23 @@ def update(state: TrainState, reward_params: Any, *, static: Static) -> tuple[Tr
         update_step=state.update_step + 1,
     )
     return state, metrics
+
+
+def unroll_batch(
+    policy_tr: Transition, tr: Transition, reward: jax.Array, policy_advantage: jax.Array | None = None
+) -> a2c.Batch:
+    """The `a2c.Batch` of one unroll: observations from `policy_tr` (what the policy saw, frames stacked), actions
+    and episode ends from `tr`, the method's `reward` `[T, B]`; a termination is an end that is not a truncation."""
+    done = tr.done.astype(jnp.float32)
+    return a2c.Batch(
+        obs=policy_tr.obs,
+        next_obs=policy_tr.next_obs,
+        raw_action=tr.raw_action,
+        reward=reward,
+        termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
+        done=done,
+        policy_advantage=policy_advantage,
+    )
 
 
 def _policy_advantage(reward_fn: Callable, reward_params: Any, tr: Transition) -> jax.Array | None:
