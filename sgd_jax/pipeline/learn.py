@@ -32,8 +32,8 @@ CONFIG_FILE = "learn.json"
 
 #: A2C fields that measured best for `learn` on (task, preset, obs_type: the env's `obs_type` option, "state" where
 #: not given), under the preset's own and over-ridden by the caller's (`LearnConfig.a2c`);
-#: `LearnConfig.task_defaults=False` leaves them out. ball_maze on states at the default preset (RESULTS.md, "Why RL
-#: unlearns the clone on the MPC set"): from the committed 48 MPC trajectories, 3 seeds x 600k env steps on a 2-core
+#: `LearnConfig.task_defaults=False` leaves them out. ball_maze on states at the default preset (RESULTS.md, "On the
+#: committed set"): from the committed 48 MPC trajectories, 3 seeds x 600k env steps on a 2-core
 #: CPU, A3C's update (n-step returns over t_max = 20) kept the clone's sampled successes with the sub-goal reward
 #: (1.00 on every seed, against `a2c`'s 0.03-0.06), where the preset's GAE(0.95) over 5-step unrolls lost them with
 #: either reward (0.00-0.03) at the preset's step size and at a third of it.
