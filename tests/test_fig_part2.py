@@ -86,6 +86,7 @@ def test_the_three_figures_tiny_point_mass_then_resume_nothing(tmp_path, capsys,
         dist = entry["final_success"]
         assert dist["values"] == [0, 1] and len(dist["per_seed"]) == 2
         assert all(abs(sum(p) - 1.0) < 1e-6 for p in dist["per_seed"]) and dist["step"] == 400
+        assert len(dist["sampled"]["per_seed"]) == 2 and abs(sum(dist["sampled"]["mean"]) - 1.0) < 1e-6
         assert len(entry["final_success_mean_curve"]) == 1
     assert (out / "curves" / "point_mass-subgoal" / "final_success.json").is_file()
     assert len({Path(e["run_dir"]).name for e in oncl["curves"].values()}) == 3

@@ -232,8 +232,9 @@ def summarise_curve(run: Path, budget: int) -> dict:
 def final_distribution(run: Path, key: str, episodes: int, values: list[int]) -> dict | None:
     """How often each of `values` is the `key` metric of the last step of an episode (e.g. ball_maze's ``ring``)
     under the run's latest checkpoint, `episodes` deterministic episodes a seed: {"step", "values", "per_seed"
-    [seeds][values] (fractions), "mean", "std"}. Cached in RUN/final_KEY.json per checkpoint step; None without a
-    checkpoint or when the task does not report `key`."""
+    [seeds][values] (fractions), "mean", "std"}, and the same over `episodes` episodes of the policy's sampled
+    actions under "sampled" (as it trained; on ball_maze the two differ widely). Cached in RUN/final_KEY.json per
+    checkpoint step; None without a checkpoint or when the task does not report `key`."""
     from sgd_jax.train import evaluate
 
     ckpt = run / "checkpoints"
@@ -247,20 +248,25 @@ def final_distribution(run: Path, key: str, episodes: int, values: list[int]) ->
     cache = run / f"final_{key}.json"
     if cache.is_file():
         cached = json.loads(cache.read_text())
-        if cached.get("step") == latest and cached.get("episodes") == episodes:
+        if cached.get("step") == latest and cached.get("episodes") == episodes and "sampled" in cached:
             return cached
     import jax
 
     cfg, fns, state, step = evaluate.load_run(run, latest, user="the figure runner")
 
     keys = jax.random.split(jax.random.PRNGKey(cfg.seed + 104729), cfg.seeds)
-    result = jax.device_get(evaluate.rollout_fn(fns, episodes)(state.params, state.obs_stats, keys))
-    if key not in result.final:
-        return None
-    final = np.asarray(result.final[key])  # [seeds, episodes]
-    frac = np.stack([(final == v).mean(axis=1) for v in values], axis=1)  # [seeds, values]
-    out = {"step": int(step), "episodes": episodes, "key": key, "values": list(values), "per_seed": frac.tolist(),
-           "mean": frac.mean(axis=0).tolist(), "std": frac.std(axis=0).tolist()}  # fmt: skip
+    parts = {}
+    for deterministic in (True, False):
+        rollout = evaluate.rollout_fn(fns, episodes, deterministic=deterministic)
+        result = jax.device_get(rollout(state.params, state.obs_stats, keys))
+        if key not in result.final:
+            return None
+        final = np.asarray(result.final[key])  # [seeds, episodes]
+        frac = np.stack([(final == v).mean(axis=1) for v in values], axis=1)  # [seeds, values]
+        parts[deterministic] = {"per_seed": frac.tolist(), "mean": frac.mean(axis=0).tolist(),
+                                "std": frac.std(axis=0).tolist()}  # fmt: skip
+    out = {"step": int(step), "episodes": episodes, "key": key, "values": list(values), **parts[True],
+           "sampled": parts[False]}  # fmt: skip
     atomic_write_text(cache, json.dumps(out, indent=2) + "\n")
     return out
 
