@@ -12,8 +12,9 @@ ball_maze panel by the agent, without u_psi and from the optimal set, being trap
 therefore records, for each ball_maze curve, the distribution of the ring its episodes end in (0 = the goal ...
 4 = the outer channel; the env's final `ring` metric) under the curve's latest checkpoint, `--eval-episodes`
 deterministic episodes a seed ("final_ring": per seed and mean +- std; the sampled actions' the same under its
-"sampled"), besides the eval's mean final ring at every point ("final_ring_mean_curve"). Budgets: 10M env steps a seed; 3 seeds; the paper preset. The machinery is
-fig_baselines' (`sgd_jax.pipeline.figures`); OUT/fig_oncl.{json,png} at the end.
+"sampled"), besides the eval's mean final ring at every point ("final_ring_mean_curve"). Budgets: 10M env steps a
+seed; 3 seeds; the paper preset. The machinery is fig_baselines' (`sgd_jax.pipeline.figures`); OUT/fig_oncl.{json,png}
+at the end.
 """
 
 from __future__ import annotations
