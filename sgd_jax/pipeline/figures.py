@@ -231,10 +231,10 @@ def summarise_curve(run: Path, budget: int) -> dict:
 
 def final_distribution(run: Path, key: str, episodes: int, values: list[int]) -> dict | None:
     """How often each of `values` is the `key` metric of the last step of an episode (e.g. ball_maze's ``ring``)
-    under the run's latest checkpoint, `episodes` deterministic episodes a seed: {"step", "values", "per_seed"
-    [seeds][values] (fractions), "mean", "std"}, and the same over `episodes` episodes of the policy's sampled
-    actions under "sampled" (as it trained; on ball_maze the two differ widely). Cached in RUN/final_KEY.json per
-    checkpoint step; None without a checkpoint or when the task does not report `key`."""
+    under the run's latest checkpoint, `episodes` deterministic episodes a seed: {"step", "episodes", "key",
+    "values", "per_seed" [seeds][values] (fractions), "mean", "std"}, and the same over `episodes` episodes of the
+    policy's sampled actions under "sampled" (as it trained; on ball_maze the two differ widely). Cached in
+    RUN/final_KEY.json per checkpoint step; None without a checkpoint or when the task does not report `key`."""
     from sgd_jax.train import evaluate
 
     ckpt = run / "checkpoints"
