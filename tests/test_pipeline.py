@@ -103,6 +103,12 @@ def test_fig_baselines_tiny_point_mass_then_resumes_nothing(tmp_path, capsys):
     assert fig.main(argv) == 0  # everything is complete: stages reused, no curve trains
     out = capsys.readouterr().out
     assert out.count('"ran": false') == 4 and "reused" in out and "built" not in out
+    # the same OUT with other A2C fields: the complete curves are other settings' and are refused, not read as these
+    curves_dir = tmp_path / "out" / "curves"
+    metrics = {m: (curves_dir / f"point_mass-{m}" / "metrics.jsonl").read_text() for m in res["methods"]}
+    with pytest.raises(ValueError, match=r"a2c\.learning_rate.*a curve of other settings"):
+        fig.main([*argv, "--a2c", "learning_rate=0.0123"])
+    assert metrics == {m: (curves_dir / f"point_mass-{m}" / "metrics.jsonl").read_text() for m in metrics}
 
 
 def test_a_preset_whose_values_change_makes_another_stage(monkeypatch):

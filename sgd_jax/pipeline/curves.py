@@ -73,11 +73,22 @@ def rl_config(
 def run_curve(run_dir: str | os.PathLike[str], cfg: Any, *, progress: bool = True) -> dict:
     """Trains `cfg` (a `TrainConfig`) into `run_dir`, resuming it, or nothing when it is complete.
 
+    A run already in `run_dir` must have been trained with `cfg` (its config.json compared as a resume compares it,
+    the budget and time limit aside), complete or not: a curve of other settings (another set's BC policy or sub-goal
+    model, other A2C fields) raises ValueError naming the differing keys, so a figure never reads it as its own.
     Returns {"complete", "units", "wall_s_this_call", "ran"}.
     """
     from sgd_jax import train
+    from sgd_jax.loop.records import check_run_dir
 
     run_dir = Path(run_dir)
+    if (run_dir / "config.json").is_file():
+        try:
+            check_run_dir(run_dir, train.run_config(cfg), resume=True)
+        except ValueError as exc:
+            raise ValueError(
+                f"{exc} (a curve of other settings: write this one to another --out, or delete {run_dir})"
+            ) from None
     if is_complete(run_dir, cfg.total_steps):
         return {"complete": True, "units": int(_lines(run_dir)[-1]["units"]), "wall_s_this_call": 0.0, "ran": False}
     t0 = time.perf_counter()
