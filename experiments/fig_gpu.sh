@@ -7,7 +7,8 @@
 #   FIGURE: baselines | subgoals | oncl | expert_comp (experiments/fig_FIGURE.py)
 # Run it from the directory holding sets/ (the repository root). The tasks through FIG_TASKS (default per figure:
 # baselines, subgoals, oncl "ball_maze ant_target"; expert_comp "ball_maze"; ant_maze, 50M env steps a seed, only when
-# named, e.g. FIG_TASKS=ant_maze); extra flags of the runner through FIG_FLAGS (e.g. FIG_FLAGS="--budget ant_target=5000000").
+# named, e.g. FIG_TASKS=ant_maze); extra flags of the runner through FIG_FLAGS (e.g. FIG_FLAGS="--budget ant_target=5000000";
+# a set named there, e.g. FIG_FLAGS="--set ball_maze=experiments/data/ball_maze_mpc48", is used instead of recording one).
 set -u
 HERE=$(cd "$(dirname "$0")" && pwd)
 FIG=${1:?usage: experiments/fig_gpu.sh FIGURE [SECONDS] [OUT]}; LIMIT=${2:-540}; O=${3:-runs/fig_$FIG}
@@ -31,8 +32,13 @@ fi
 if has ant_maze; then
   case $FIG in expert_comp) need="$need ant_maze_optimal ant_maze_suboptimal";; *) need="$need ant_maze_suboptimal";; esac
 fi
+# a set given by `--set KEY=DIR` in FIG_FLAGS (KEY a task or a set's name) is not recorded
+given=""; set -- ${FIG_FLAGS:-}
+while [ $# -gt 0 ]; do [ "$1" = --set ] && [ $# -gt 1 ] && { given="$given ${2%%=*}"; shift; }; shift; done
 for s in $need; do
   [ -f sets/$s/meta.json ] && continue
+  case $s in ball_maze*) t=ball_maze;; ant_maze*) t=ant_maze;; *) t=$s;; esac
+  case " $given " in *" $s "*|*" $t "*) continue;; esac
   if [ $s = ball_maze_mpc ]; then $PY -m sgd_jax.experts mpc --preset paper --out sets/ball_maze_mpc > $O/logs/set-mpc.log 2>&1
   else $PY -m sgd_jax.experts sets --out sets --names $s --batch-size 256 > $O/logs/set-$s.log 2>&1; fi
 done
