@@ -93,6 +93,21 @@ def test_hooks_on_chunk_and_should_stop(tmp_path):
     assert Checkpointer(tmp_path / "checkpoints").latest_step() == 20  # a stop still checkpoints
 
 
+def test_evaluation_every_eval_every_chunks_and_on_the_final_chunk(tmp_path):
+    def eval_fn(state):
+        return {"x": float(state.x)}
+
+    run = dict(config={}, progress=False, eval_fn=eval_fn, eval_every=3)
+    loop.run(_counter_learner(), run_dir=tmp_path / "a", total_units=70, **run)
+    evals = [(line["chunk"], line["eval/x"]) for line in loop.read_metrics(tmp_path / "a") if "eval/x" in line]
+    assert evals == [(3, 3.0), (6, 6.0), (7, 7.0)]  # the 7th chunk ends the run: its policy is the one reported
+    # a chunk stopped by a time limit is not final: no evaluation there, and the resumed run evaluates as one would
+    loop.run(_counter_learner(), run_dir=tmp_path / "b", total_units=70, time_limit_s=1e-9, **run)
+    assert not any("eval/x" in line for line in loop.read_metrics(tmp_path / "b"))
+    loop.run(_counter_learner(), run_dir=tmp_path / "b", total_units=70, resume=True, **run)
+    assert [(line["chunk"], line["eval/x"]) for line in loop.read_metrics(tmp_path / "b") if "eval/x" in line] == evals
+
+
 def test_zero_size_leaves_round_trip_through_orbax(tmp_path):
     """A real MJX Data holds dozens of empty arrays: they are filtered on save and rebuilt from the template."""
     import mujoco

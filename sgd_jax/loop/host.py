@@ -203,8 +203,14 @@ class _Outputs:
         self.log.close()
 
 
-def _chunk_line(learner: Learner, state: Any, chunk: int, units: int, eval_fn, eval_every: int) -> tuple[Any, dict]:
-    """Runs one chunk and its host hooks; returns the new state and its metrics line (without timings)."""
+def _chunk_line(
+    learner: Learner, state: Any, chunk: int, units: int, eval_fn, eval_every: int, final: bool
+) -> tuple[Any, dict]:
+    """Runs one chunk and its host hooks; returns the new state and its metrics line (without timings).
+
+    The evaluation runs every `eval_every` chunks and on the run's `final` chunk (the one reaching `total_units`), so a
+    run's last evaluation is of its final policy whatever the budget (a chunk stopped by a time limit is not final).
+    """
     state, raw = learner.chunk(state)
     raw = jax.device_get(raw)
     extra: dict = {}
@@ -212,7 +218,7 @@ def _chunk_line(learner: Learner, state: Any, chunk: int, units: int, eval_fn, e
         state, extra = learner.on_chunk(state, raw)
     host_metrics = learner.host_metrics or default_host_metrics
     line = {"chunk": chunk, "units": units, **jsonable(host_metrics(state, raw)), **jsonable(extra)}
-    if eval_fn is not None and eval_every and chunk % eval_every == 0:
+    if eval_fn is not None and eval_every and (chunk % eval_every == 0 or final):
         line.update({f"eval/{k}": v for k, v in jsonable(eval_fn(state)).items()})
     return state, line
 
@@ -258,7 +264,7 @@ def _train(
     while units < total_units and not stopped:
         t_start = time.perf_counter()
         chunk, units = chunk + 1, units + learner.units_per_chunk
-        state, line = _chunk_line(learner, state, chunk, units, eval_fn, eval_every)
+        state, line = _chunk_line(learner, state, chunk, units, eval_fn, eval_every, units >= total_units)
         chunk_s = time.perf_counter() - t_start
         line["wall_time"], line["units_per_s"] = elapsed + chunk_s, learner.units_per_chunk / chunk_s
         if time_limit_s and time.perf_counter() - t_call >= time_limit_s and units < total_units:
@@ -306,7 +312,7 @@ def run(
       best_metric: a metrics-line key to keep the best checkpoint by (maximised; prefix '-' to minimise).
       progress: print a progress line to stderr (at most one a second, and the last).
       eval_fn: host-side `state -> dict` evaluation, logged under "eval/".
-      eval_every: evaluate every this many chunks (0: never).
+      eval_every: evaluate every this many chunks and on the final one (0: never).
       time_limit_s: stop, with a checkpoint, after the first chunk that ends this many seconds after this call
         started (0: no limit); a later `resume=True` continues exactly (a job's wall-clock allowance).
 
