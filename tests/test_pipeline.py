@@ -62,11 +62,15 @@ def test_read_curve_against_numpy(tmp_path):
         {"units": 1200, "wall_time": 2.0, "eval/per_seed": {"success_rate": [0.0, 0.5, 1.0],
          "discounted_return": [0.0, 0.2, 0.4], "episode_length": [50.0, 30.0, 10.0]}},
         {"units": 2400, "wall_time": 4.5, "eval/per_seed": {"success_rate": [1.0, 0.5, 1.0],
-         "discounted_return": [0.5, 0.3, 0.4], "episode_length": [9.0, 30.0, 8.0]}},
+         "discounted_return": [0.5, 0.3, 0.4], "episode_length": [9.0, 30.0, 8.0]},
+         "episodes": 4, "success_rate": 0.25, "recent/episodes": 9, "recent/success_rate": 0.75},
     ]  # fmt: skip
+    lines[1].update({"episodes": 0, "success_rate": None, "recent/episodes": 5, "recent/success_rate": 1.0})
     (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
     curve = curves.read_curve(tmp_path, seeds=3)
     assert curve["env_steps"] == [400, 800] and curve["wall_time"] == [2.0, 4.5]
+    # the evaluated chunk's own finished training episodes, not the (stale) recent-episodes window
+    assert curve["train_success_rate"] == [None, 0.25] and curve["train_episodes"] == [0, 4]
     per = np.array([lines[1]["eval/per_seed"]["success_rate"], lines[2]["eval/per_seed"]["success_rate"]])
     np.testing.assert_allclose(curve["success_rate"]["mean"], per.mean(axis=1))
     np.testing.assert_allclose(curve["success_rate"]["std"], per.std(axis=1))

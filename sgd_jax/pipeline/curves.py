@@ -110,13 +110,16 @@ def _stats(values: list[list[float]]) -> dict:
 
 def read_curve(run_dir: str | os.PathLike[str], seeds: int) -> dict:
     """The evaluation points of a run: {"env_steps" (per seed), "wall_time" (s, summed over resumed calls),
-    METRIC: {"mean", "std", "per_seed"} for each of :data:`METRICS`, "train_success_rate" (the chunk's finished
-    training episodes, seeds pooled; None where none finished)}. `seeds`: the run's seed count."""
+    METRIC: {"mean", "std", "per_seed"} for each of :data:`METRICS`, "train_success_rate" (the success rate of the
+    training episodes that finished in the evaluated chunk, seeds pooled; None where none finished: not the
+    recent-episodes window, which stays unchanged over chunks in which no episode ends), "train_episodes" (how many
+    finished there)}. `seeds`: the run's seed count."""
     points = [line for line in _lines(run_dir) if "eval/per_seed" in line]
     out: dict[str, Any] = {
         "env_steps": [int(line["units"]) // seeds for line in points],
         "wall_time": [float(line["wall_time"]) for line in points],
-        "train_success_rate": [line.get("recent/success_rate") for line in points],
+        "train_success_rate": [line.get("success_rate") if line.get("episodes") else None for line in points],
+        "train_episodes": [int(line.get("episodes", 0)) for line in points],
     }
     for key in METRICS:
         out[key] = _stats([line["eval/per_seed"][key] for line in points])

@@ -301,9 +301,10 @@ def plot_rows(rows: list[dict], path: Path, title: str) -> None:
                 hi = [m + s for m, s in zip(mean, std, strict=True)]
                 (line,) = ax.plot(x, mean, label=f"{label} ({entry['status']})")
                 ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
-                if key == "success_rate":  # the sampled policy as it trains (recent episodes, seeds pooled)
+                if key == "success_rate":  # the sampled policy as it trains (the evaluated chunk's finished
+                    # training episodes, seeds pooled; a gap where none finished there)
                     train_sr = [float("nan") if v is None else v for v in curve["train_success_rate"]]
-                    ax.plot(curve["env_steps"], train_sr, ls=":", color=line.get_color())
+                    ax.plot(curve["env_steps"], train_sr, ls=":", marker=".", color=line.get_color())
             for label, values, style in row["lines"]:
                 ax.axhline(values[key], color="k", ls=style, lw=1, label=label)
             what = key.replace("_", " ") + (" (solid: mode; dotted: sampled, in training)" if col == 0 else " (mode)")
