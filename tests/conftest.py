@@ -4,13 +4,40 @@ A test that needs jit (long rollouts, training, jitted-vs-unjitted agreement) ma
 autouse fixture below then re-enables jit for that test only, and such a test runs its long unjitted parts (a whole
 env step) inside ``_eager.eager()``. Every other test runs inside ``eager()`` as a whole (jit off, primitives
 compiled without XLA's optimisation passes: see ``tests/_eager.py``).
+
+Jitted programs that took over a second to compile are kept in a persistent compilation cache shared by the run's
+processes (both `pytest -n 2` workers; removed when the run ends): the suite compiles many programs twice (a run
+and its resumption, a figure and its rerun, the same tiny training in several files), and a cached executable is
+the same binary, so nothing a test sees changes. ``SGD_JAX_TEST_XLA_CACHE=0`` turns it off.
 """
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
 
 import jax
 import pytest
 from _eager import eager
 
 jax.config.update("jax_disable_jit", True)
+
+
+def _xla_cache_dir() -> Path | None:
+    if os.environ.get("SGD_JAX_TEST_XLA_CACHE", "1") == "0":
+        return None
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"  # one per run, shared by its workers
+    return Path(tempfile.gettempdir()) / f"sgd-jax-tests-xla-{run}"
+
+
+_XLA_CACHE = _xla_cache_dir()
+if _XLA_CACHE is not None:
+    jax.config.update("jax_compilation_cache_dir", str(_XLA_CACHE))
+
+
+def pytest_sessionfinish(session):
+    if _XLA_CACHE is not None and "PYTEST_XDIST_WORKER" not in os.environ:  # the controller, or a plain run
+        shutil.rmtree(_XLA_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True)

@@ -15,6 +15,7 @@ TASKS = ["ant_target", "ant_maze"]
 _CACHE: dict[str, dict] = {}
 _JITTED: dict[str, dict] = {}
 BATCH = 4  # every jitted step in this file runs on a batch of 4, so each task compiles its step once
+ACTIONS = [jp.full((8,), 0.3), jp.linspace(-1.0, 1.0, 8)]
 
 
 def jitted(task: str) -> dict:
@@ -34,16 +35,26 @@ def unstack(states, i):
 
 
 def unjitted_rollout(task: str) -> dict:
-    """One env per task, reset and stepped twice with jit disabled (the expensive part; shared by several tests)."""
+    """One env per task, reset and stepped twice with jit disabled (the expensive part, ~140 s of a 2-core CPU a
+    task; shared by several tests). ant_target's only: ant_maze is the same `_AntTask` (robot, reset, step,
+    observation) plus walls and its own reward, which `jitted_rollout` checks compiled."""
     if task not in _CACHE:
         env = envs_mjx.make(task)
-        actions = [jp.full((8,), 0.3), jp.linspace(-1.0, 1.0, 8)]
         with eager():  # also when a jit-marked test is the first to ask
             states = [env.reset(jax.random.PRNGKey(7))]
-            for a in actions:
+            for a in ACTIONS:
                 states.append(env.step(states[-1], a))
-        _CACHE[task] = {"env": env, "states": states, "actions": actions}
+        _CACHE[task] = {"env": env, "states": states, "actions": ACTIONS}
     return _CACHE[task]
+
+
+def jitted_rollout(task: str) -> dict:
+    """`unjitted_rollout`'s reset and two steps through the task's jitted functions (batch row 0)."""
+    fns = jitted(task)
+    states = [fns["reset"](jax.random.PRNGKey(7))]
+    for a in ACTIONS:
+        states.append(unstack(fns["vstep"](stack(*[states[-1]] * BATCH), jp.stack([a] * BATCH)), 0))
+    return {"env": fns["env"], "states": states, "actions": ACTIONS}
 
 
 # -- registry and configs -----------------------------------------------------------------------------------------
@@ -92,9 +103,9 @@ def test_sizes_and_timestep(task):
 
 
 # -- unjitted: observation layout, step contract, jit agreement ---------------------------------------------------
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", ["ant_target", pytest.param("ant_maze", marks=pytest.mark.jit)])
 def test_observation_layout(task):
-    roll = unjitted_rollout(task)
+    roll = unjitted_rollout(task) if task == "ant_target" else jitted_rollout(task)
     for state in roll["states"]:
         ps, obs = state.pipeline_state, np.asarray(state.obs)
         assert obs.shape == (29,) and obs.dtype == np.float32
@@ -112,7 +123,7 @@ def test_observation_layout(task):
 
 
 @pytest.mark.jit
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", ["ant_target"])  # ant_maze: see `unjitted_rollout`
 def test_jitted_and_unjitted_steps_agree(task):
     roll = unjitted_rollout(task)  # computed unjitted (in an earlier test, or here inside eager())
     fns = jitted(task)
@@ -239,21 +250,26 @@ def test_walking_ant_cannot_pass_through_walls():
 
 # -- wrappers -----------------------------------------------------------------------------------------------------
 @pytest.mark.jit
-@pytest.mark.parametrize("mode", ["fresh", "pool"])
-def test_real_resets_draw_new_starts_and_keep_the_final_observation(mode):
-    env = wrap_for_training(envs_mjx.make("ant_target"), episode_length=3, reset_mode=mode, pool_size=32)
+@pytest.mark.parametrize(("task", "mode"), [("point_mass", "fresh"), ("point_mass", "pool"), ("ant_target", "pool")])
+def test_real_resets_draw_new_starts_and_keep_the_final_observation(task, mode):
+    """The training wrapper's real resets (env-agnostic: both modes on point_mass, which compiles in seconds; the
+    pool of MJX states on ant_target)."""
+    env = wrap_for_training(envs_mjx.make(task), episode_length=3, reset_mode=mode, pool_size=32)
+    cfg = env.unwrapped.config
+    radius = cfg.radius if task == "ant_target" else cfg.start_radius  # every start is on this circle
     state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
     step = jax.jit(env.step)
+    zeros = jp.zeros((4, env.action_size))
     starts, prev = [np.asarray(state.obs[:, :2])], state
     for t in range(9):
-        state = step(prev, jp.zeros((4, 8)))
+        state = step(prev, zeros)
         if t % 3 == 2:  # every env's episode ends at steps 3, 6, 9 (time limit)
             assert np.all(np.asarray(state.done) == 1) and np.all(np.asarray(state.info["truncation"]) == 1)
             final_xy = np.asarray(state.info["final_obs"][:, :2])
             # the final observation continues the episode (small motion from the previous step) ...
             assert np.max(np.abs(final_xy - np.asarray(prev.obs[:, :2]))) < 0.3
-            # ... while obs is already the next episode's start, on the arc
-            np.testing.assert_allclose(np.linalg.norm(state.obs[:, :2], axis=1), 5.0, rtol=1e-5)
+            # ... while obs is already the next episode's start
+            np.testing.assert_allclose(np.linalg.norm(state.obs[:, :2], axis=1), radius, rtol=1e-5)
             starts.append(np.asarray(state.obs[:, :2]))
         else:
             np.testing.assert_array_equal(state.info["final_obs"], state.obs)

@@ -9,7 +9,10 @@ from pathlib import Path
 
 import pytest
 
-TASKS = ["ant_target", "ant_maze"]
+#: ant_maze alone: its model is ant_target's ant (the same bodies, actuators, floor contacts and solver options) plus
+#: the maze's walls, and its rollout starts beside the middle wall, so one comparison covers the floor and the walls
+#: (each task costs two float64 compiles, about 100 s on a 2-core CPU)
+TASKS = ["ant_maze"]
 
 
 def _compare(task: str, tmp_path: Path, steps: int = 200) -> dict:
