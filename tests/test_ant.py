@@ -148,8 +148,10 @@ def test_bad_action_shape_is_a_clear_error():
 # -- starts, success, failure terminals (jitted) ------------------------------------------------------------------
 @pytest.mark.jit
 def test_ant_target_starts_on_the_arc_with_random_yaw():
-    env = envs_mjx.make("ant_target")
-    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 256))
+    fns = jitted("ant_target")  # the single-env reset the agreement test compiled: 256 calls, no new program
+    env = fns["env"]
+    starts = [fns["reset"](k) for k in jax.random.split(jax.random.PRNGKey(0), 256)]
+    states = jax.tree.map(lambda *x: np.stack(x), *starts)  # NumPy's stack: jp.stack of 256 compiles a program a leaf
     xy = np.asarray(env.planar_position(states))
     np.testing.assert_allclose(np.linalg.norm(xy, axis=1), 5.0, rtol=1e-5)
     angle = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
