@@ -25,22 +25,6 @@ def sets(tmp_path_factory):
         )
 
 
-@pytest.fixture
-def compile_once(tmp_path):
-    """A persistent compilation cache for one test, so that programs the figures share (the n_g = 3 curves of all
-    three, the BC stages of both sets) compile once; the process's settings are restored afterwards."""
-    from jax._src import compilation_cache
-
-    old = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
-    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "xla-cache"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    compilation_cache.reset_cache()
-    yield
-    jax.config.update("jax_compilation_cache_dir", old[0])
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", old[1])
-    compilation_cache.reset_cache()
-
-
 def _check_curves(res: dict, names: set[str]) -> None:
     assert set(res["curves"]) == names and res["budget_env_steps_per_seed"] == 200
     for entry in res["curves"].values():
@@ -51,7 +35,9 @@ def _check_curves(res: dict, names: set[str]) -> None:
 
 
 @pytest.mark.jit
-def test_the_three_figures_tiny_point_mass_then_resume_nothing(tmp_path, capsys, sets, compile_once):
+def test_the_three_figures_tiny_point_mass_then_resume_nothing(tmp_path, capsys, sets):
+    """The programs the figures share (the n_g = 3 curves of all three, the BC stages of both sets) compile once:
+    the suite's persistent compilation cache (tests/conftest.py) serves the later ones."""
     a, b = sets
     out = tmp_path / "out"  # one results directory: the figures share the stages they have in common
     runs = {
