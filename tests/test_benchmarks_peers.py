@@ -63,17 +63,34 @@ def test_shared_evaluator_sums_the_dense_reward_of_each_episode():
     def act(params, obs):
         return params * jnp.ones((obs.shape[0], task.action_size))
 
-    returns = evaluator(act, jnp.float32(-0.5))
-    assert returns.shape == (3,)
-    np.testing.assert_array_equal(returns, evaluator(act, jnp.float32(-0.5)))  # same starts every evaluation
+    scores = evaluator(act, jnp.float32(-0.5))
+    returns = scores["return"]
+    assert returns.shape == (3,) and scores["success"].shape == (3,)
+    again = evaluator(act, jnp.float32(-0.5))
+    np.testing.assert_array_equal(returns, again["return"])  # same starts every evaluation
     keys = jax.random.split(jax.random.PRNGKey(4), 3)
     for i, expected in enumerate(returns):
-        state, total, alive = task.reset(keys[i]), 0.0, True
+        state, total, alive, success = task.reset(keys[i]), 0.0, True, 0.0
         for _ in range(12):
             state = task.step(state, jnp.full((task.action_size,), -0.5))
             total += float(state.metrics["dense_reward"]) if alive else 0.0
+            success = max(success, float(state.metrics["success"] > 0)) if alive else success
             alive = alive and float(state.done) == 0.0
         assert expected == pytest.approx(total, rel=1e-5, abs=1e-6)
+        assert scores["success"][i] == success
+
+
+def test_time_to_success_is_the_first_point_that_reaches_each_rate():
+    curve = time_to_return.Curve(evaluator=None, compiles=None)
+    for steps, ret, rate in ((0, 500.0, 0.0), (10, 450.0, 0.6), (20, 420.0, 0.95)):
+        curve.points.append(
+            {"env_steps": steps, "wall_s_incl_compile": steps + 1.0, "wall_s_excl_compile": steps + 0.5,
+             "return": ret, "success_rate": rate}
+        )  # fmt: skip
+    out = curve.summary([400.0, 600.0], [0.5, 0.9, 0.99])
+    assert out["time_to_target"]["400"]["env_steps"] == 0 and out["time_to_target"]["600"] is None
+    assert out["time_to_success"]["0.5"]["env_steps"] == 10 and out["time_to_success"]["0.9"]["env_steps"] == 20
+    assert out["time_to_success"]["0.99"] is None
 
 
 def test_work_per_env_step_follows_the_settings():
