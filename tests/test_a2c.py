@@ -177,3 +177,37 @@ def test_rollout_next_obs_is_the_real_last_observation():
 
 def cfg_start_radius() -> float:
     return PointMassConfig().start_radius
+
+
+@pytest.mark.parametrize("freeze", [False, True])
+def test_update_refits_or_freezes_the_observation_statistics(freeze):
+    """`freeze_obs_stats` keeps the statistics a run starts with (a clone's) while the gradient step still runs."""
+    rng = np.random.default_rng(0)
+    T, B, D = 3, 4, 2
+    net = networks.make_network(
+        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
+        obs_shape=(D,),
+        action_size=1,
+        num_actions=None,
+    )
+    params = net.init(jax.random.PRNGKey(0), jnp.zeros((D,)))
+    cfg = a2c.A2CConfig(freeze_obs_stats=freeze)
+    first = rng.normal(size=(10, D)).astype(np.float32)
+    start = a2c.update_stats(a2c.init_stats((D,)), jnp.asarray(first))
+    optimizer = a2c.make_optimizer(cfg)
+    learned = a2c.Learned(params=params, opt_state=optimizer.init(params), obs_stats=start)
+    obs = jnp.asarray(rng.normal(5.0, 2.0, size=(T, B, D)), jnp.float32)
+    batch = a2c.Batch(
+        obs=obs, next_obs=obs + 1.0, raw_action=jnp.asarray(rng.normal(size=(T, B, 1)), jnp.float32),
+        reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
+    )  # fmt: skip
+    new, _ = a2c.update(learned, batch, jax.random.PRNGKey(1), network=net, optimizer=optimizer, cfg=cfg)
+    if freeze:
+        for a, b in zip(jax.tree.leaves(new.obs_stats), jax.tree.leaves(start), strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    else:
+        seen = np.concatenate([first, np.asarray(obs).reshape(-1, D)])
+        assert float(new.obs_stats.count) == seen.shape[0]
+        np.testing.assert_allclose(np.asarray(new.obs_stats.mean), seen.mean(0), rtol=1e-5)
+    pairs = zip(jax.tree.leaves(new.params), jax.tree.leaves(params), strict=True)
+    assert any(not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in pairs)  # the gradient step ran either way

@@ -39,6 +39,9 @@ class A2CConfig:
     """Normalise state observations with running mean and variance (pixel observations are scaled to [0, 1])."""
     obs_clip: float = 10.0
     """Normalised observations are clipped to [-obs_clip, obs_clip]."""
+    freeze_obs_stats: bool = False
+    """Keep the observation statistics the run starts with (an `--init-policy`'s: a cloned policy's are its set's)
+    instead of adding every batch to them. A fresh run starts with none, so it then normalises nothing."""
     normalize_advantages: bool = False
     """Standardise the advantages of each batch (mean 0, std 1) in the policy loss."""
 

@@ -50,7 +50,7 @@ def update(
     Returns the new parameters, optimiser state and statistics, and scalar diagnostics (losses, grad norm).
     """
     obs_stats = learned.obs_stats
-    if cfg.normalize_observations and jnp.issubdtype(batch.obs.dtype, jnp.floating):
+    if cfg.normalize_observations and not cfg.freeze_obs_stats and jnp.issubdtype(batch.obs.dtype, jnp.floating):
         obs_stats = update_stats(obs_stats, batch.obs)
     grad_fn = jax.grad(functools.partial(loss, network=network, cfg=cfg), has_aux=True)
     grads, metrics = grad_fn(learned.params, obs_stats, batch, key)
