@@ -179,9 +179,10 @@ def cfg_start_radius() -> float:
     return PointMassConfig().start_radius
 
 
-@pytest.mark.parametrize("freeze", [False, True])
-def test_update_refits_or_freezes_the_observation_statistics(freeze):
-    """`freeze_obs_stats` keeps the statistics a run starts with (a clone's) while the gradient step still runs."""
+@pytest.mark.parametrize("mode", ["refit", "auto", "freeze"])
+def test_update_refits_or_freezes_the_observation_statistics(mode):
+    """`obs_stats="freeze"` keeps the statistics a run starts with (a clone's) while the gradient step still runs;
+    "refit" and "auto" (what `update` alone reads as refit) add the batch."""
     rng = np.random.default_rng(0)
     T, B, D = 3, 4, 2
     net = networks.make_network(
@@ -191,7 +192,7 @@ def test_update_refits_or_freezes_the_observation_statistics(freeze):
         num_actions=None,
     )
     params = net.init(jax.random.PRNGKey(0), jnp.zeros((D,)))
-    cfg = a2c.A2CConfig(freeze_obs_stats=freeze)
+    cfg = a2c.A2CConfig(obs_stats=mode)
     first = rng.normal(size=(10, D)).astype(np.float32)
     start = a2c.update_stats(a2c.init_stats((D,)), jnp.asarray(first))
     optimizer = a2c.make_optimizer(cfg)
@@ -202,7 +203,7 @@ def test_update_refits_or_freezes_the_observation_statistics(freeze):
         reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
     )  # fmt: skip
     new, _ = a2c.update(learned, batch, jax.random.PRNGKey(1), network=net, optimizer=optimizer, cfg=cfg)
-    if freeze:
+    if mode == "freeze":
         for a, b in zip(jax.tree.leaves(new.obs_stats), jax.tree.leaves(start), strict=True):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     else:

@@ -244,3 +244,22 @@ def test_episode_max_against_numpy():
         running = np.where(done[t] > 0, 0.0, running)
     np.testing.assert_array_equal(np.asarray(best), want_best)
     np.testing.assert_array_equal(np.asarray(carry), running)
+
+
+@pytest.mark.parametrize("mode", ["auto", "refit"])
+def test_a_run_from_a_saved_policy_keeps_its_statistics_unless_told_to_refit(tmp_path, mode):
+    """`a2c.obs_stats="auto"` (the default) freezes a run started from a saved policy: refitting a clone's statistics
+    from RL's states moves the clone with no gradient step (RESULTS.md); "refit" adds every batch."""
+    path, _, stats = _bc_policy(tmp_path)
+    cfg = train.make_config("point_mass", "a2c", "tiny", train={"init_policy": str(path)}, a2c={"obs_stats": mode})
+    fns, reward_params = train.build(cfg)
+    assert fns.static.cfg.a2c.obs_stats == ("freeze" if mode == "auto" else "refit")
+    state, _ = fns.chunk(fns.init(jax.random.PRNGKey(0)), reward_params)
+    count = np.asarray(state.obs_stats.count)
+    if mode == "auto":
+        np.testing.assert_array_equal(np.asarray(state.obs_stats.mean)[0], np.asarray(stats.mean))
+        assert np.all(count == 50.0)
+    else:
+        assert np.all(count == 50.0 + cfg.updates_per_chunk * cfg.a2c.unroll_length * cfg.a2c.num_envs)
+    fresh, _ = train.build(train.make_config("point_mass", "sparse", "tiny"))
+    assert fresh.static.cfg.a2c.obs_stats == "refit"  # a fresh run has nothing to keep

@@ -154,6 +154,15 @@ def _check_init_stats(obs: jax.ShapeDtypeStruct, stats: Any) -> None:
         raise ValueError(f"init_obs_stats do not match observations of shape {tuple(obs.shape)}")
 
 
+def resolve_obs_stats(cfg: TrainConfig, *, started_from_stats: bool) -> TrainConfig:
+    """`cfg` with `a2c.obs_stats="auto"` made concrete: "freeze" for a run that starts from saved observation
+    statistics (a saved policy's), "refit" for one that starts from none."""
+    if cfg.a2c.obs_stats != "auto":
+        return cfg
+    mode = "freeze" if started_from_stats else "refit"
+    return dataclasses.replace(cfg, a2c=dataclasses.replace(cfg.a2c, obs_stats=mode))
+
+
 def make_train(
     cfg: TrainConfig, env: Any, reward_fn: Callable, init_params: Any = None, init_obs_stats: Any = None
 ) -> TrainFns:
@@ -162,12 +171,13 @@ def make_train(
     Validates everything before compiling (ValueError naming the field): config sizes, task/method names, the
     network against the observations (a pixel task needs the conv torso), num_envs against the device count.
     `init_params`, if given, replace the network's random initialisation (e.g. behaviour-cloned parameters), and
-    `init_obs_stats` the empty observation normaliser (a saved policy's statistics; RL keeps updating them).
+    `init_obs_stats` the empty observation normaliser (a saved policy's statistics, which RL then keeps as they are
+    with `a2c.obs_stats` "auto" or "freeze", or refits with "refit"; a fresh run refits with "auto").
     """
     cfg.validate()
     network, obs = policy_network(cfg, env)
     static = Static(
-        cfg=cfg,
+        cfg=resolve_obs_stats(cfg, started_from_stats=init_obs_stats is not None),
         env=wrap_env(cfg, env),
         network=network,
         optimizer=a2c.make_optimizer(cfg.a2c),

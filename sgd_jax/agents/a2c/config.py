@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 OPTIMIZERS = ("adam", "rmsprop")
+OBS_STATS = ("auto", "refit", "freeze")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,9 +40,12 @@ class A2CConfig:
     """Normalise state observations with running mean and variance (pixel observations are scaled to [0, 1])."""
     obs_clip: float = 10.0
     """Normalised observations are clipped to [-obs_clip, obs_clip]."""
-    freeze_obs_stats: bool = False
-    """Keep the observation statistics the run starts with (an `--init-policy`'s: a cloned policy's are its set's)
-    instead of adding every batch to them. A fresh run starts with none, so it then normalises nothing."""
+    obs_stats: str = "auto"
+    """How the observation statistics move during RL: "refit" adds every batch to them (brax's running statistics);
+    "freeze" keeps those the run starts with; "auto" freezes a run that starts from a saved policy (`--init-policy`:
+    a cloned policy's statistics are its set's, and refitting them from RL's own states moves the clone with no
+    gradient step at all, RESULTS.md) and refits a fresh one. `update` alone reads "auto" as "refit"; the training
+    program (`sgd_jax.train.make_train`) resolves it."""
     normalize_advantages: bool = False
     """Standardise the advantages of each batch (mean 0, std 1) in the policy loss."""
 
@@ -61,3 +65,5 @@ class A2CConfig:
                 raise ValueError(f"{prefix}.{name} must be >= 0, got {getattr(self, name)}")
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"{prefix}.optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.obs_stats not in OBS_STATS:
+            raise ValueError(f"{prefix}.obs_stats must be one of {OBS_STATS}, got {self.obs_stats!r}")

@@ -45,12 +45,13 @@ def update(
     optimizer: optax.GradientTransformation,
     cfg: A2CConfig,
 ) -> tuple[Learned, dict[str, jax.Array]]:
-    """One A2C step on one unroll `batch` `[T, B]`: observation statistics first (as brax does), then the gradient.
+    """One A2C step on one unroll `batch` `[T, B]`: observation statistics first (as brax does; not with
+    `cfg.obs_stats="freeze"`), then the gradient.
 
     Returns the new parameters, optimiser state and statistics, and scalar diagnostics (losses, grad norm).
     """
     obs_stats = learned.obs_stats
-    if cfg.normalize_observations and not cfg.freeze_obs_stats and jnp.issubdtype(batch.obs.dtype, jnp.floating):
+    if cfg.normalize_observations and cfg.obs_stats != "freeze" and jnp.issubdtype(batch.obs.dtype, jnp.floating):
         obs_stats = update_stats(obs_stats, batch.obs)
     grad_fn = jax.grad(functools.partial(loss, network=network, cfg=cfg), has_aux=True)
     grads, metrics = grad_fn(learned.params, obs_stats, batch, key)
