@@ -1,0 +1,8 @@
+set -x
+cd /work/main
+P=.venv/bin/python
+[ -f runs/diag/antbc/policy.msgpack ] || $P -m sgd_jax.pretrain --task ant_target --trajectories sets/ant_target --run-dir runs/diag/antbc --preset default --eval-episodes 32 --quiet
+for v in "lr1e-10 --a2c.learning-rate 1e-10 --a2c.obs-stats refit" "lr1e-10_frozen --a2c.learning-rate 1e-10 --a2c.obs-stats freeze" "base --a2c.obs-stats refit" "frozen --a2c.obs-stats freeze"; do
+set -- $v; name=$1; shift
+[ -f runs/diag/ant_$name/summary.done ] || { $P -m sgd_jax.train --task ant_target --method a2c --preset default --init-policy runs/diag/antbc --total-steps 320000 --updates-per-chunk 50 --eval-every 2 --eval-episodes 32 --run-dir runs/diag/ant_$name "$@" && touch runs/diag/ant_$name/summary.done; }
+done
