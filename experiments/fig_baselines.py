@@ -16,9 +16,10 @@ seeds and per seed, final values, env steps and wall time to first reach 50% suc
 budget, the card) and OUT/fig_baselines.png (a row per task: success rate and discounted return against env steps).
 
 `--only ball_maze/subgoal ...` trains those curves alone and writes no figure (several processes may then share one
-GPU, each its own curves, once the stages exist: run `--stages-only` first, and `--plot-only` at the end;
-`experiments/fig_baselines_gpu.sh` does all of it in one job). `--budget` is per seed; a small one (`--budget
-ball_maze=2000 --preset tiny`) makes a CPU smoke test.
+GPU, each its own curves; a stage two of them need is built by one while the others wait; `--plot-only` at the end
+writes the figure; `experiments/fig_gpu.sh baselines` does all of it in one job, and `--list-curves` prints the
+TASK/METHOD names). `--budget` is per seed; a small one (`--budget ball_maze=2000 --preset tiny`) makes a CPU smoke
+test.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     figures.add_run_args(p)
     figures.add_mode_args(p, "TASK/METHOD")
+    p.add_argument("--list-curves", action="store_true", help="print the TASK/METHOD of each curve of --tasks, exit")
     return p.parse_args(argv)
 
 
@@ -124,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parse(argv)
     figures.a2c_fields(args)  # a bad --a2c: an error before anything is written
+    if args.list_curves:
+        print("\n".join(f"{task}/{method}" for task in args.tasks for method in args.methods))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     budget = budgets(args)
@@ -135,7 +140,9 @@ def main(argv: list[str] | None = None) -> int:
             run_task(args, task, set_dirs[task], budget[task])
     if args.stages_only or args.only:  # with --only, other processes may still train: `--plot-only` writes the figure
         return 0
-    settings = {k: v for k, v in vars(args).items() if k not in ("out", "only", "plot_only", "stages_only")}
+    settings = {
+        k: v for k, v in vars(args).items() if k not in ("out", "only", "plot_only", "stages_only", "list_curves")
+    }
     result = {"figure": "fig:baselines", "device": jax.devices()[0].device_kind, "settings": settings, "tasks": {}}
     for task in args.tasks:
         result["tasks"][task] = summarise_task(args, task, set_dirs[task], budget[task])

@@ -204,3 +204,31 @@ def test_progress_line_eta_never_negative():
     assert "ETA 0m00s" in line and "(100.5%)" in line
     assert "ETA 3m31s" in records.progress_line("a2c", "env_steps", {"units": 0}, 1_000_000, 4720.0, None)
     assert "ETA ?" in records.progress_line("a2c", "env_steps", {"units": 0}, 10, None, None)
+
+
+def test_a_run_directory_in_use_by_another_process_is_refused_before_anything_is_written(tmp_path):
+    import subprocess
+    import sys
+
+    from sgd_jax.core.errors import InputError
+    from sgd_jax.core.locks import exclusive
+
+    run_dir = tmp_path / "run"
+    holder = subprocess.Popen(  # another process holds the run directory until told to stop
+        [sys.executable, "-c", "import sys; from sgd_jax.core.locks import exclusive\n"
+         f"with exclusive('run', {str(run_dir.absolute())!r}, wait=False, what='x'):\n"
+         "    print('held', flush=True); sys.stdin.readline()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(InputError, match=r"in use by another process") as err:
+            loop.run(_counter_learner(), run_dir=run_dir, total_units=20, config={}, progress=False)
+        assert str(run_dir) in str(err.value) and not run_dir.exists()  # named, nothing written
+    finally:
+        holder.communicate("\n", timeout=60)
+    loop.run(_counter_learner(), run_dir=run_dir, total_units=20, config={}, progress=False)  # released: it runs
+    assert len(records.read_metrics(run_dir)) == 2
+    with exclusive("run", run_dir, wait=False, what="x"):  # the lock is per purpose: a stage lock is another one
+        with exclusive("stage", run_dir, wait=False, what="x"):
+            pass

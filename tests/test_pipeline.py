@@ -133,3 +133,40 @@ def test_read_curve_before_any_evaluation(tmp_path):
     curve = curves.read_curve(tmp_path, seeds=3)
     assert curve["env_steps"] == [] and curve["success_rate"] == {"mean": [], "std": [], "per_seed": []}
     assert curves.first_reaching(curve) is None
+
+
+def test_two_processes_wanting_one_stage_build_it_once(tmp_path, monkeypatch):
+    """The second caller waits on the first one's lock (threads hold separate locks, as processes do), then reuses
+    its stage."""
+    import threading
+    import time
+
+    set_dir = scripted_set(tmp_path / "set", discrete=True, episodes=4)
+    calls, started = [], threading.Event()
+    build = _fake(calls)
+
+    def slow(*a):
+        started.set()
+        time.sleep(0.5)  # long enough for the second caller to find the stage being built
+        return build(*a)
+
+    monkeypatch.setitem(stages.KINDS, "bc", slow)
+    results = {}
+
+    def want(name):
+        results[name] = stages.ensure(tmp_path / "st", "bc", set_dir, {"task": "point_mass"}, progress=False)
+
+    first = threading.Thread(target=want, args=("first",))
+    first.start()
+    assert started.wait(30)
+    want("second")  # starts while the first builds: it must wait, not build again in the same directory
+    first.join(30)
+    assert len(calls) == 1 and results["first"].built and not results["second"].built
+    assert results["second"].path == results["first"].path and results["second"].summary == {"n": 4}
+
+
+def test_fig_baselines_lists_its_curves_and_writes_nothing(tmp_path, capsys):
+    fig = load_experiment("fig_baselines")
+    assert fig.main(["--out", str(tmp_path / "out"), "--tasks", "point_mass", "--list-curves"]) == 0
+    listed = capsys.readouterr().out.split()
+    assert listed == [f"point_mass/{m}" for m in fig.METHODS] and not (tmp_path / "out").exists()

@@ -14,7 +14,9 @@ A resumed run continues exactly where the last checkpoint left it: the state is 
 metrics.jsonl is cut back to that checkpoint's chunk (lines a killed run wrote after it are dropped, then
 recomputed) and TensorBoard purges the events past it. `resume=True` on a directory without a checkpoint starts a
 fresh run and says so on stderr. Nothing is written before the first state exists: a learner whose `init` fails
-(bad input) leaves no run directory behind, and a resume that fails leaves the previous contents untouched.
+(bad input) leaves no run directory behind, and a resume that fails leaves the previous contents untouched. One
+process at a time per run directory (`sgd_jax.core.locks`): a second `run` on a directory in use fails at once,
+naming it, before it reads or writes anything.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import jax
 import numpy as np
 
 from sgd_jax.core.jsonable import jsonable
+from sgd_jax.core.locks import exclusive
 from sgd_jax.loop.checkpoint import Checkpointer
 from sgd_jax.loop.records import check_run_dir, log_scalars, progress_line, truncate_metrics, write_run_config
 
@@ -324,6 +327,16 @@ def run(
     _check_run_sizes(learner, total_units, checkpoint_every, keep_checkpoints, eval_every, time_limit_s)
     t_call = time.perf_counter()
     run_dir = Path(run_dir).absolute()
+    with exclusive("run", run_dir, wait=False, what="the run directory"):
+        return _run(learner, run_dir, total_units, config, resume, seed, checkpoint_every, keep_checkpoints,
+                    best_metric, progress, eval_fn, eval_every, time_limit_s, t_call)  # fmt: skip
+
+
+def _run(
+    learner: Learner, run_dir: Path, total_units: int, config: dict, resume: bool, seed: int, checkpoint_every: int,
+    keep_checkpoints: int, best_metric: str | None, progress: bool, eval_fn: Callable[[Any], dict] | None,
+    eval_every: int, time_limit_s: float, t_call: float,
+) -> RunResult:  # fmt: skip
     old_config = check_run_dir(run_dir, config, resume)  # nothing is written until the first state exists
     best = _Best(best_metric)
     state, meta, checkpointer = _start(learner, run_dir, jax.random.PRNGKey(seed), best, resume)

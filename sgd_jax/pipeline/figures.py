@@ -405,7 +405,7 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
         for task in args.tasks:
             for name, c in fig.panels[task].items():
                 if args.only is not None and f"{task}/{name}" not in args.only:
-                    continue  # another process's curve: its stages are its own (one process per stage at a time)
+                    continue  # another process's curve (a stage two curves share is built once: the second waits)
                 st = ensure_stages(args, f"{task}/{name}", set_dirs[c.set], _panel_stages(fig, args, task, name, c),
                                    tset=tsets[c.set])  # fmt: skip
                 if args.stages_only:

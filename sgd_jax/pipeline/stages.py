@@ -13,8 +13,9 @@ stale reuse. :func:`ensure`:
 - skips one whose ``stage.json`` records the same kind, settings and fingerprint, returning what it recorded;
 
 ``stage.json`` (written last, atomically) holds the kind, the key, the settings, the set's path and fingerprint, the
-run's summary (the kind's ``eval.json`` or scores), the device and the wall time of the call that finished it. One
-process at a time per stage root: two processes building the same stage at once would share its run directory.
+run's summary (the kind's ``eval.json`` or scores), the device and the wall time of the call that finished it.
+Processes may share a stage root: one builds a stage at a time (`sgd_jax.core.locks`), and another that wants the
+same stage meanwhile waits for it, then reuses it (two figure runners in one OUT share their BC policy).
 
 The figure runners (``experiments/fig_*.py``) and the one-command pipeline use this module alike.
 """
@@ -34,6 +35,7 @@ from sgd_jax import data
 from sgd_jax.core.atomic import atomic_write_text
 from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
+from sgd_jax.core.locks import exclusive
 
 __all__ = [
     "KINDS",
@@ -247,6 +249,14 @@ def ensure(
     fingerprint = data.fingerprint(tset)
     settings = _canonical(settings)
     path = stage_dir(root, kind, settings, fingerprint)
+    with exclusive("stage", path, wait=True, what="building the stage"):
+        return _ensure(path, kind, trajectories, settings, fingerprint, tset, progress)
+
+
+def _ensure(
+    path: Path, kind: str, trajectories: str | os.PathLike[str], settings: dict, fingerprint: str,
+    tset: data.TrajectorySet, progress: bool,
+) -> StageResult:  # fmt: skip
     record_file = path / STAGE_FILE
     if record_file.is_file():
         record = read_json(record_file, "stage record")
