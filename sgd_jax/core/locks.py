@@ -5,10 +5,11 @@ would share its run directory. :func:`exclusive` holds an exclusive ``flock`` fo
 either it fails at once naming the path (``wait=False``: a run directory already in use is the user's mistake), or
 it waits for the holder to finish (``wait=True``: a second process wanting the same stage waits, then finds it built).
 
-The lock files live in the machine's temporary directory (``sgd_jax-locks/``, one per key), not beside the path, so a
+The lock files live in the temporary directory (``sgd_jax-locks-UID/``, one file per key), not beside the path, so a
 run that cannot start still leaves nothing behind, and a lock dies with its process (the kernel releases it): there
-is no stale lock to remove. It guards processes of one machine; processes on two machines sharing a network file
-system are not covered. On a system without ``fcntl`` (Windows) it guards nothing.
+is no stale lock to remove. It guards the processes of one user on one machine that share a temporary directory
+(``TMPDIR``); processes on two machines sharing a network file system are not covered. On a system without
+``fcntl`` (Windows) it guards nothing.
 """
 
 from __future__ import annotations
@@ -34,8 +35,9 @@ __all__ = ["exclusive", "lock_file"]
 def lock_file(purpose: str, path: str | os.PathLike[str]) -> Path:
     """The lock file of (`purpose`, the absolute `path`): a name in the temporary directory, the directory created."""
     key = hashlib.sha256(f"{purpose}\0{Path(path).absolute()}".encode()).hexdigest()[:24]
-    root = Path(tempfile.gettempdir()) / "sgd_jax-locks"
-    root.mkdir(mode=0o777, exist_ok=True)
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    root = Path(tempfile.gettempdir()) / f"sgd_jax-locks-{uid}"
+    root.mkdir(mode=0o700, exist_ok=True)
     return root / f"{purpose}-{key}.lock"
 
 
