@@ -175,10 +175,14 @@ class Curve:
         }
 
 
+#: (dense returns, success rates) to time
+Targets = tuple[list[float], list[float]]
+
+
 # -- the trainers ---------------------------------------------------------------------------------------------------
 
 
-def run_a2c(cfg: train.TrainConfig, evaluator: Evaluator, *, steps: int, evals: int, targets: tuple) -> dict:
+def run_a2c(cfg: train.TrainConfig, evaluator: Evaluator, *, steps: int, evals: int, targets: Targets) -> dict:
     """Our jitted chunk back to back, evaluated every `round(chunks / evals)` chunks (and after the last)."""
     n_chunks = max(1, math.ceil(steps / cfg.units_per_chunk))
     every = max(1, round(n_chunks / evals))
@@ -201,7 +205,7 @@ def run_a2c(cfg: train.TrainConfig, evaluator: Evaluator, *, steps: int, evals: 
 
 
 def run_brax_ppo(
-    task: Any, settings: PPOSettings, evaluator: Evaluator, *, steps: int, evals: int, targets: tuple
+    task: Any, settings: PPOSettings, evaluator: Evaluator, *, steps: int, evals: int, targets: Targets
 ) -> dict:
     """brax PPO on `DenseReward(task)` in `evals` epochs of `round(steps / evals)` env steps (whole training steps),
     evaluated before training and after each epoch."""

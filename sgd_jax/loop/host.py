@@ -327,41 +327,32 @@ def run(
     _check_run_sizes(learner, total_units, checkpoint_every, keep_checkpoints, eval_every, time_limit_s)
     t_call = time.perf_counter()
     run_dir = Path(run_dir).absolute()
-    with exclusive("run", run_dir, wait=False, what="the run directory"):
-        return _run(learner, run_dir, total_units, config, resume, seed, checkpoint_every, keep_checkpoints,
-                    best_metric, progress, eval_fn, eval_every, time_limit_s, t_call)  # fmt: skip
-
-
-def _run(
-    learner: Learner, run_dir: Path, total_units: int, config: dict, resume: bool, seed: int, checkpoint_every: int,
-    keep_checkpoints: int, best_metric: str | None, progress: bool, eval_fn: Callable[[Any], dict] | None,
-    eval_every: int, time_limit_s: float, t_call: float,
-) -> RunResult:  # fmt: skip
-    old_config = check_run_dir(run_dir, config, resume)  # nothing is written until the first state exists
-    best = _Best(best_metric)
-    state, meta, checkpointer = _start(learner, run_dir, jax.random.PRNGKey(seed), best, resume)
-    write_run_config(run_dir, config, old_config)
-    if checkpointer is None:
-        checkpointer = Checkpointer(run_dir / "checkpoints")
-    chunk, units, elapsed = int(meta["chunk"]), int(meta["units"]), float(meta["wall_time"])
-    truncate_metrics(run_dir / "metrics.jsonl", chunk)
-    out = _Outputs(
-        learner,
-        run_dir,
-        units=units,
-        total_units=total_units,
-        keep=keep_checkpoints,
-        best=best,
-        checkpointer=checkpointer,
-        progress=progress,
-    )
-    try:
-        state, chunk, units, line, stopped = _train(
-            learner, state, out, chunk=chunk, units=units, elapsed=elapsed, total_units=total_units, t_call=t_call,
-            checkpoint_every=checkpoint_every, eval_fn=eval_fn, eval_every=eval_every, time_limit_s=time_limit_s,
-        )  # fmt: skip
-    finally:
-        out.close()
+    with exclusive("run", run_dir, wait=False, what="the run directory"):  # held until the last checkpoint
+        old_config = check_run_dir(run_dir, config, resume)  # nothing is written until the first state exists
+        best = _Best(best_metric)
+        state, meta, checkpointer = _start(learner, run_dir, jax.random.PRNGKey(seed), best, resume)
+        write_run_config(run_dir, config, old_config)
+        if checkpointer is None:
+            checkpointer = Checkpointer(run_dir / "checkpoints")
+        chunk, units, elapsed = int(meta["chunk"]), int(meta["units"]), float(meta["wall_time"])
+        truncate_metrics(run_dir / "metrics.jsonl", chunk)
+        out = _Outputs(
+            learner,
+            run_dir,
+            units=units,
+            total_units=total_units,
+            keep=keep_checkpoints,
+            best=best,
+            checkpointer=checkpointer,
+            progress=progress,
+        )
+        try:
+            state, chunk, units, line, stopped = _train(
+                learner, state, out, chunk=chunk, units=units, elapsed=elapsed, total_units=total_units, t_call=t_call,
+                checkpoint_every=checkpoint_every, eval_fn=eval_fn, eval_every=eval_every, time_limit_s=time_limit_s,
+            )  # fmt: skip
+        finally:
+            out.close()
     return RunResult(
         state=state,
         units=units,

@@ -249,36 +249,29 @@ def ensure(
     fingerprint = data.fingerprint(tset)
     settings = _canonical(settings)
     path = stage_dir(root, kind, settings, fingerprint)
-    with exclusive("stage", path, wait=True, what="building the stage"):
-        return _ensure(path, kind, trajectories, settings, fingerprint, tset, progress)
-
-
-def _ensure(
-    path: Path, kind: str, trajectories: str | os.PathLike[str], settings: dict, fingerprint: str,
-    tset: data.TrajectorySet, progress: bool,
-) -> StageResult:  # fmt: skip
-    record_file = path / STAGE_FILE
-    if record_file.is_file():
-        record = read_json(record_file, "stage record")
-        if (record.get("kind"), record.get("settings"), record.get("trajectories", {}).get("fingerprint")) != (
-            kind,
-            settings,
-            fingerprint,
-        ):
-            raise ValueError(f"{record_file}: records another stage than (kind {kind!r}, these settings, this set)")
-        return StageResult(path, record, built=False)
-    resume = (path / "config.json").is_file()
-    t0 = time.perf_counter()
-    summary = KINDS[kind](tset, str(trajectories), path, settings, resume, progress)
-    record = {
-        "kind": kind,
-        "key": path.name.split("-", 1)[1],
-        "settings": settings,
-        "trajectories": {"path": str(Path(trajectories).absolute()), "fingerprint": fingerprint},
-        "result": jsonable(summary),
-        "device": _device(),
-        "wall_s_last_call": time.perf_counter() - t0,
-        "resumed": resume,
-    }
-    atomic_write_text(record_file, json.dumps(record, indent=2) + "\n")
-    return StageResult(path, record, built=True)
+    with exclusive("stage", path, wait=True, what="building the stage"):  # another process may build it
+        record_file = path / STAGE_FILE
+        if record_file.is_file():
+            record = read_json(record_file, "stage record")
+            if (record.get("kind"), record.get("settings"), record.get("trajectories", {}).get("fingerprint")) != (
+                kind,
+                settings,
+                fingerprint,
+            ):
+                raise ValueError(f"{record_file}: records another stage than (kind {kind!r}, these settings, this set)")
+            return StageResult(path, record, built=False)
+        resume = (path / "config.json").is_file()
+        t0 = time.perf_counter()
+        summary = KINDS[kind](tset, str(trajectories), path, settings, resume, progress)
+        record = {
+            "kind": kind,
+            "key": path.name.split("-", 1)[1],
+            "settings": settings,
+            "trajectories": {"path": str(Path(trajectories).absolute()), "fingerprint": fingerprint},
+            "result": jsonable(summary),
+            "device": _device(),
+            "wall_s_last_call": time.perf_counter() - t0,
+            "resumed": resume,
+        }
+        atomic_write_text(record_file, json.dumps(record, indent=2) + "\n")
+        return StageResult(path, record, built=True)
