@@ -22,6 +22,7 @@ from sgd_jax.data import (
     PaddedBatch,
     TrajectoryFormatError,
     TrajectorySet,
+    fingerprint,
     import_state_folder,
     load,
     padded,
@@ -801,6 +802,77 @@ def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "shorter than min_length" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["import", str(src)])  # usage error: argparse exits with status 2
+
+
+def test_cli_subset_takes_the_named_trajectories_and_records_where_from(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = save(make_set((3, 5, 2, 4, 6)), tmp_path / "set")
+    full = load(src)
+
+    def written(dst: Path, picked: list[int]) -> dict:
+        part = load(dst)
+        assert part.lengths.tolist() == [full.lengths[i] for i in picked]
+        for name in full.fields:  # row for row the source's trajectories, in the order asked
+            np.testing.assert_array_equal(part.fields[name], np.concatenate([full.split(name)[i] for i in picked]))
+        assert part.success == tuple(full.success[i] for i in picked)
+        assert part.returns == tuple(full.returns[i] for i in picked)
+        assert part.task == full.task and part.generator == full.generator
+        origin = part.extra["subset_of"]
+        assert origin["fingerprint"] == fingerprint(full) and origin["num_trajectories"] == 5
+        assert origin["indices"] == picked and origin["path"] == str(src)
+        return origin
+
+    assert main(["subset", str(src), str(tmp_path / "first2"), "--first", "2"]) == 0
+    assert json.loads(capsys.readouterr().out)["num_trajectories"] == 2
+    assert written(tmp_path / "first2", [0, 1])["first"] == 2
+    assert main(["subset", str(src), str(tmp_path / "picked"), "--indices", "4,0,2"]) == 0
+    assert json.loads(capsys.readouterr().out)["subset_of"]["indices"] == [4, 0, 2]
+    written(tmp_path / "picked", [4, 0, 2])
+    assert main(["subset", str(src), str(tmp_path / "drawn"), "--sample", "3", "--seed", "7"]) == 0
+    drawn = json.loads(capsys.readouterr().out)["subset_of"]["indices"]
+    assert len(set(drawn)) == 3 and drawn == sorted(drawn) and written(tmp_path / "drawn", drawn)["seed"] == 7
+    assert main(["subset", str(src), str(tmp_path / "again"), "--sample", "3", "--seed", "7"]) == 0
+    assert load(tmp_path / "again").lengths.tolist() == load(tmp_path / "drawn").lengths.tolist()
+    assert main(["subset", str(src), str(tmp_path / "all"), "--first", "5"]) == 0
+    assert fingerprint(load(tmp_path / "all")) == fingerprint(full)  # the whole set is the same data
+
+
+@pytest.mark.parametrize(
+    "flags, words",
+    [
+        (["--first", "0"], ["--first 0", "5 trajectories", "1..5"]),
+        (["--first", "6"], ["--first 6", "5 trajectories"]),
+        (["--sample", "9"], ["--sample 9", "5 trajectories"]),
+        (["--indices", "0,5"], ["[5] out of range", "0..4"]),
+        (["--indices", "-1"], ["[-1] out of range"]),
+        (["--indices", "1,2,1"], ["[1] listed more than once"]),
+        (["--indices", "0,x"], ["--indices '0,x'", "comma-separated"]),
+    ],
+)
+def test_cli_subset_rejects_impossible_picks_writing_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], words: list[str]
+) -> None:
+    src = save(make_set((3, 5, 2, 4, 6)), tmp_path / "set")
+    assert main(["subset", str(src), str(tmp_path / "out"), *flags]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("error: ")
+    for word in words:
+        assert word in captured.err, (word, captured.err)
+    assert listing(tmp_path) == ["set"]
+
+
+def test_cli_subset_keeps_what_is_there(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = save(make_set((3, 5, 2, 4, 6)), tmp_path / "set")
+    old = save(make_set(), tmp_path / "old")
+    assert main(["subset", str(src), str(old), "--first", "2"]) == 2
+    assert "already exists" in capsys.readouterr().err and load(old).num_trajectories == 3
+    assert main(["subset", str(src), str(src), "--first", "2", "--overwrite"]) == 2
+    assert "the set it is read from" in capsys.readouterr().err and load(src).num_trajectories == 5
+    assert main(["subset", str(src), str(old), "--first", "2", "--overwrite"]) == 0
+    assert load(old).num_trajectories == 2
+    with pytest.raises(SystemExit):
+        main(["subset", str(src), str(tmp_path / "x"), "--first", "1", "--sample", "1"])  # one way to pick
 
 
 def test_cli_as_module_and_quiet_import(tmp_path: Path) -> None:
