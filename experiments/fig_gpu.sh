@@ -1,9 +1,9 @@
 #!/bin/bash
 # The paper's figures on one GPU within one job of limited length, continued by rerunning it (every stage and curve
-# resumes where it stopped): the trajectory sets they need if missing, the stages (one process per curve and stage
-# kind, in parallel; a stage two curves or two figures share is built once, the others wait for it), then every curve
-# as its own process sharing the GPU, each stopped with a checkpoint before the job's end, then each figure
-# (OUT/fig_FIGURE.{json,png}).
+# resumes where it stopped): the trajectory sets they need if missing, the stages (one process per figure, task and
+# stage kind, in parallel; a stage two curves or two figures share is built once, the others wait for it), then
+# every curve as its own process sharing the GPU, each stopped with a checkpoint before the job's end, then each
+# figure (OUT/fig_FIGURE.{json,png}).
 # Usage: experiments/fig_gpu.sh FIGURE[,FIGURE...] [SECONDS_FOR_THIS_JOB (default 540)] [OUT (default runs/fig_FIGURE)]
 #   FIGURE: baselines | subgoals | oncl | expert_comp (experiments/fig_FIGURE.py). Several, comma-separated, share one
 #   OUT and its stages (e.g. baselines,subgoals: both ball_maze panels from one BC policy); their curves must have
@@ -60,10 +60,15 @@ for F in $FIGS; do
   done
   eval "cs=\${curves_$F:-}"; [ -n "$cs" ] || { echo "error: fig_$F.py lists no curve for the tasks $(tasks $F)" >&2; exit 2; }
 done
+# the stages: one process per figure, task and stage kind, the kinds and tasks in parallel, one kind's stages one
+# after another (a stage two curves or figures share is built once, the others wait for it and reuse it). One process
+# per curve and kind put 27 at once on the card for baselines,subgoals on ball_maze: BC took 124 s there, 44 s alone.
 pids=""
-for F in $FIGS; do eval "cs=\${curves_$F:-}"; for c in $cs; do for k in bc value subgoals; do
-  $(run $F) --tasks ${c%%/*} --only $c --kinds $k --stages-only > $O/logs/stage-$(tag $F)${c/\//-}-$k.log 2>&1 & pids="$pids $!"
-done; done; done
+for F in $FIGS; do eval "cs=\${curves_$F:-}"; for t in $(for c in $cs; do echo ${c%%/*}; done | sort -u); do
+  for k in bc value subgoals; do
+    $(run $F) --tasks $t --kinds $k --stages-only > $O/logs/stage-$(tag $F)$t-$k.log 2>&1 & pids="$pids $!"
+  done
+done; done
 wait $pids; lap stages; grep -h "stage .* built\|rror" $O/logs/stage-*.log
 left=$(( END - $(date +%s) - 50 )); pids=""
 for F in $FIGS; do eval "cs=\${curves_$F:-}"; for c in $cs; do
