@@ -155,6 +155,24 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
         raise InputError(f"{cfg.trajectories}: {e}") from None
 
 
+def _check_subgoal_batch(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
+    """The sub-goal learner draws `batch_size` distinct trajectories a step: a smaller set is refused here, before
+    the run directory is written, rather than by the stage."""
+    if "subgoals" not in cfg.stage_settings():
+        return
+    from sgd_jax.subgoals.config import SubgoalConfig
+
+    name = cfg.subgoal_preset or cfg.preset
+    batch, n = SubgoalConfig.preset(name).batch_size, tset.num_trajectories
+    if n < batch:
+        smallest = min(SubgoalConfig.preset(p).batch_size for p in ("tiny", "default", "paper"))
+        raise InputError(
+            f"{cfg.trajectories}: {n} trajectories, fewer than the sub-goal learner's batch_size = {batch} (the "
+            f"{name!r} sub-goal preset draws that many distinct trajectories a step): give it at least {batch}"
+            + (f", or --subgoal-preset tiny ({smallest})" if n >= smallest and name != "tiny" else "")
+        )
+
+
 def _say(msg: str, progress: bool) -> None:
     if progress:
         print(f"[learn] {msg}", file=sys.stderr, flush=True)
@@ -201,6 +219,7 @@ def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = F
     if int(min(tset.lengths)) < cfg.n_goals:
         raise InputError(f"{cfg.trajectories}: its shortest trajectory has {int(min(tset.lengths))} states, fewer "
                          f"than n_goals = {cfg.n_goals}")  # fmt: skip
+    _check_subgoal_batch(cfg, tset)
     _check_run_dir(run_dir, cfg, resume)
     settings = cfg.stage_settings()
     n = len(settings) + len(cfg.methods)

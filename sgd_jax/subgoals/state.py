@@ -122,7 +122,11 @@ def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig, obs_fn: ObsTransfor
             "(every state gets one sub-goal and every sub-goal is used, so each trajectory needs T >= n_goals)"
         )
     if n < cfg.batch_size:
-        raise ValueError(f"the set has {n} trajectories, fewer than batch_size = {cfg.batch_size}")
+        raise ValueError(
+            f"the set has {n} trajectories, fewer than batch_size = {cfg.batch_size} (the sub-goal learner draws "
+            "that many distinct trajectories a step): use more trajectories or a smaller batch_size "
+            "(`python -m sgd_jax.subgoals --batch-size N`)"
+        )
     obs = tset.fields["obs"]
     if obs_fn is not None and tuple(obs.shape[1:]) != obs_fn.stored_shape:
         raise ValueError(
