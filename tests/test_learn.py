@@ -51,7 +51,7 @@ def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
         (["--budget", "0"], "budget must be >= 1"),
         (["--task", "ball_maze"], "not 'ball_maze'"),
         (["--a2c.unroll-length", "0"], "a2c.unroll_length must be positive"),
-        ([], "4 trajectories, fewer than the sub-goal learner's batch_size = 8"),
+        ([], "the set has 4 trajectories, fewer than batch_size = 8"),
     ],
 )
 def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, extra, message):

@@ -170,8 +170,9 @@ def _subset(args: Any) -> None:
     tset = load(src)
     picked = subset_indices(tset.num_trajectories, first=args.first, indices=args.indices, sample=args.sample,
                             seed=args.seed)  # fmt: skip
-    how = {"first": args.first} if args.first is not None else (
-        {"sample": args.sample, "seed": args.seed} if args.sample is not None else {"indices": "listed"})  # fmt: skip
+    how = {"first": args.first} if args.first is not None else {}
+    if args.sample is not None:
+        how = {"sample": args.sample, "seed": args.seed}
     source = {"path": str(args.set), "fingerprint": fingerprint(tset), "num_trajectories": tset.num_trajectories,
               **how, "indices": picked}  # fmt: skip
     part = dataclasses.replace(tset.subset(picked), extra={**tset.extra, "subset_of": source})

@@ -156,21 +156,20 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
 
 
 def _check_subgoal_batch(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
-    """The sub-goal learner draws `batch_size` distinct trajectories a step: a smaller set is refused here, before
-    the run directory is written, rather than by the stage."""
+    """The sub-goal stage's own batch check (:func:`sgd_jax.subgoals.state.check_batch`), made here, before the run
+    directory is written, rather than by the stage."""
     if "subgoals" not in cfg.stage_settings():
         return
     from sgd_jax.subgoals.config import SubgoalConfig
+    from sgd_jax.subgoals.state import check_batch
 
     name = cfg.subgoal_preset or cfg.preset
-    batch, n = SubgoalConfig.preset(name).batch_size, tset.num_trajectories
-    if n < batch:
-        smallest = min(SubgoalConfig.preset(p).batch_size for p in ("tiny", "default", "paper"))
-        raise InputError(
-            f"{cfg.trajectories}: {n} trajectories, fewer than the sub-goal learner's batch_size = {batch} (the "
-            f"{name!r} sub-goal preset draws that many distinct trajectories a step): give it at least {batch}"
-            + (f", or --subgoal-preset tiny ({smallest})" if n >= smallest and name != "tiny" else "")
-        )
+    try:
+        check_batch(tset.num_trajectories, SubgoalConfig.preset(name))
+    except ValueError as e:
+        tiny = SubgoalConfig.preset("tiny").batch_size
+        hint = f"; or learn's --subgoal-preset tiny ({tiny})" if tset.num_trajectories >= tiny else ""
+        raise InputError(f"{cfg.trajectories}: {e} (the {name!r} sub-goal preset){hint}") from None
 
 
 def _say(msg: str, progress: bool) -> None:

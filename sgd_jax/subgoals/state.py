@@ -101,6 +101,17 @@ class SubgoalState:
     history: RelabelHistory
 
 
+def check_batch(num_trajectories: int, cfg: SubgoalConfig) -> None:
+    """The learner draws ``batch_size`` distinct trajectories a step: a ValueError for a set with fewer (cheap, so a
+    caller can check before it writes anything)."""
+    if num_trajectories < cfg.batch_size:
+        raise ValueError(
+            f"the set has {num_trajectories} trajectories, fewer than batch_size = {cfg.batch_size} (the sub-goal "
+            "learner draws that many distinct trajectories a step): use more trajectories or a smaller batch_size "
+            "(`python -m sgd_jax.subgoals --batch-size N`)"
+        )
+
+
 def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig, obs_fn: ObsTransform | None = None) -> SubgoalData:
     """Validates ``tset`` for sub-goal learning and pads its ``obs`` onto the device (``obs_fn``: what renders the
     classifier's inputs from them, :class:`SubgoalData`; None: the stored observations are the inputs).
@@ -121,12 +132,7 @@ def prepare_data(tset: tj.TrajectorySet, cfg: SubgoalConfig, obs_fn: ObsTransfor
             f"n_goals = {cfg.n_goals} is more than trajectory {shortest}'s length {int(tset.lengths[shortest])} "
             "(every state gets one sub-goal and every sub-goal is used, so each trajectory needs T >= n_goals)"
         )
-    if n < cfg.batch_size:
-        raise ValueError(
-            f"the set has {n} trajectories, fewer than batch_size = {cfg.batch_size} (the sub-goal learner draws "
-            "that many distinct trajectories a step): use more trajectories or a smaller batch_size "
-            "(`python -m sgd_jax.subgoals --batch-size N`)"
-        )
+    check_batch(n, cfg)
     obs = tset.fields["obs"]
     if obs_fn is not None and tuple(obs.shape[1:]) != obs_fn.stored_shape:
         raise ValueError(
