@@ -28,7 +28,10 @@ start, loading a set, building the env and the train state before the first chun
 segments' wall time minus the stages' and RL runs' seconds: `overhead_s` in the JSON.
 
 Writes `--out` (default `benchmarks/results/end_to_end_<device>_<task>.json`): the card and versions, the settings,
-the segments, the stages, each method's curve, time to target and final evaluation (RUN/summary.json).
+the segments, the stages, each method's curve, time to target and final evaluation (RUN/summary.json); and beside it
+the curves as a PNG (same name, `.png`): the mode's success at each evaluation (seeds pooled, and each seed), the
+training episodes' (sampled) success, and the share of finished episodes that end unhealthy (a fallen ant).
+`--plot-only` redraws the PNG from `--out` and the run directory, training nothing.
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--target", type=float, default=0.5, help="success rate whose first crossing is timed")
     p.add_argument("--run-dir", required=True)
     p.add_argument("--out", default=None)
+    p.add_argument("--plot-only", action="store_true", help="redraw the PNG from --out and --run-dir, train nothing")
     return p.parse_args(argv)
 
 
@@ -147,6 +151,58 @@ def time_to(points: list[dict], target: float, stage_s: float) -> dict | None:
     return None
 
 
+def plot(run_dir: Path, methods: list[str], seeds: int, out: Path, title: str, bc: dict | None = None) -> Path:
+    """The curves of every method's RL run as one PNG (see the module docstring); `bc`: the clone's evaluation, drawn
+    as the level every run starts from (its mode's success, and its sampled actions')."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sgd_jax.core.atomic import atomic_write
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    panels = [("the mode's success (evaluations)", None), ("training episodes' success (sampled)", "success_rate"),
+              ("finished episodes ending unhealthy", "final/unhealthy")]  # fmt: skip
+    for method in methods:
+        rl = run_dir / f"rl-{method}"
+        points = curve(rl, seeds)
+        x = [p["env_steps_per_seed"] / 1e6 for p in points]
+        (line,) = axes[0].plot(x, [p["success_rate"] for p in points], marker="o", label=method)
+        for p in points:
+            for v in p["per_seed_success_rate"] or []:
+                axes[0].scatter(p["env_steps_per_seed"] / 1e6, v, s=8, color=line.get_color(), alpha=0.5)
+        rows = _lines(rl / "metrics.jsonl")
+        for ax, (_, key) in zip(axes[1:], panels[1:], strict=True):
+            pts = [(r["units"] / seeds / 1e6, r[key]) for r in rows if key in r]
+            ax.plot([a for a, _ in pts], [b for _, b in pts], color=line.get_color(), label=method)
+    if bc:
+        axes[0].axhline(bc["success_rate"], color="grey", linestyle="--", linewidth=1, label="the clone")
+        if "sampled" in bc:
+            axes[1].axhline(bc["sampled"]["success_rate"], color="grey", linestyle="--", linewidth=1, label="the clone")
+            axes[1].legend(fontsize=8)
+    for ax, (name, _) in zip(axes, panels, strict=True):
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("env steps a seed (millions)")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    try:
+        atomic_write(out, lambda f: fig.savefig(f, format="png", dpi=110))
+    finally:
+        plt.close(fig)
+    print(f"wrote {out}", file=sys.stderr)
+    return out
+
+
+def _title(res: dict) -> str:
+    learn_cfg = res["settings"]["learn"]
+    return (f"{learn_cfg['task']} from {Path(learn_cfg['trajectories']).name}, n_g = {learn_cfg['n_goals']}, "
+            f"{learn_cfg['seeds']} seeds ({res['device_kind']})")  # fmt: skip
+
+
 def report(args: argparse.Namespace, cfg: LearnConfig, run_dir: Path, segments: list[dict], result: dict) -> dict:
     summary = result
     stage_records = {}
@@ -199,6 +255,15 @@ def report(args: argparse.Namespace, cfg: LearnConfig, run_dir: Path, segments: 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    out = Path(args.out or Path(__file__).parent / "results" / f"end_to_end_{device_tag()}_{args.task}.json")
+    if args.plot_only:
+        if not out.is_file():
+            print(f"end_to_end: error: {out}: no result to plot (give --out)", file=sys.stderr)
+            return 2
+        res = json.loads(out.read_text())
+        plot(Path(args.run_dir), list(res["methods"]), int(res["settings"]["learn"]["seeds"]), out.with_suffix(".png"),
+             _title(res), res.get("bc"))  # fmt: skip
+        return 0
     try:
         cfg = LearnConfig(
             task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
@@ -227,9 +292,9 @@ def main(argv: list[str] | None = None) -> int:
                     for m, v in result["methods"].items()},
     })  # fmt: skip
     atomic_write_text(seg_file, json.dumps(segments, indent=2) + "\n")
-    out = Path(args.out or Path(__file__).parent / "results" / f"end_to_end_{device_tag()}_{args.task}.json")
     res = report(args, cfg, run_dir, segments, result)
     write_json(res, out)
+    plot(run_dir, list(res["methods"]), cfg.seeds, out.with_suffix(".png"), _title(res), res.get("bc"))
     for method, m in res["methods"].items():
         t = m["time_to_target"]
         when = f"{t['env_steps_per_seed'] / 1e6:.1f}M env steps, {t['time_to_target_s']:.0f} s" if t else "not reached"

@@ -76,6 +76,12 @@ def test_two_calls_one_run_segments_add_up_and_the_rerun_trains_nothing(tmp_path
         else:
             assert m["time_to_target"] is None
     assert first["methods"]["a2c"]["stages"] == ["bc"]
+    png = out.with_suffix(".png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the curves beside the JSON
+    png.unlink()
+    assert end_to_end.main([*argv, "--plot-only"]) == 0 and png.is_file()  # redrawn, nothing trained
+    assert json.loads(out.read_text()) == first
+    assert end_to_end.main([*argv[:-1], str(tmp_path / "none.json"), "--plot-only"]) == 2
     assert first["overhead_s"] == pytest.approx(
         first["wall_s_all_segments"] - sum(s["wall_s"] for s in first["stages"].values())
         - sum(m["rl_wall_time_s"] for m in first["methods"].values())
