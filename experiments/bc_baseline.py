@@ -113,7 +113,10 @@ def a2c(args: argparse.Namespace, name: str, policy: Path, run: Path) -> dict:
     wall = time.perf_counter() - t0
     out = {"units": result.units, "complete": result.units >= cfg.total_steps, "wall_s_this_call": wall}
     out["train"] = {k: v for k, v in result.metrics.items() if k.startswith("recent/") or k == "per_seed"}
-    if out["complete"]:
+    cached = run / "final_eval.json"
+    if out["complete"] and cached.is_file():  # evaluated once: a rerun reports the same numbers, not a re-evaluation
+        out["eval"] = json.loads(cached.read_text())
+    elif out["complete"]:
         fns, _ = train.build(cfg)
         keys = jax.random.split(jax.random.PRNGKey(cfg.seed + 7919), cfg.seeds)
         res = jax.device_get(fns.evaluate_fn(result.state.params, result.state.obs_stats, keys))
@@ -123,6 +126,7 @@ def a2c(args: argparse.Namespace, name: str, policy: Path, run: Path) -> dict:
             "episode_length_per_seed": np.mean(res.length, axis=1).tolist(),
             **train.summarise_eval(res),
         }
+        atomic_write_text(cached, json.dumps(jsonable(out["eval"]), indent=2) + "\n")
     return out
 
 

@@ -41,3 +41,30 @@ def test_plot_metrics_draws_a_run_and_names_bad_input(tmp_path, capsys):
     with pytest.raises(ValueError, match="no metrics rows"):
         (run / "metrics.jsonl").write_text("\n")
         plot_metrics.read_metrics(run)
+
+
+@pytest.mark.jit
+def test_bc_baseline_evaluates_a_finished_a2c_run_once(tmp_path, monkeypatch):
+    """A rerun reports the first evaluation of a finished run instead of evaluating it again (on a GPU two
+    evaluations of one checkpoint with the same keys can differ by an episode: RESULTS.md, the AntMaze section)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_bc import scripted_set
+
+    bcb = load_script("bc_baseline")
+    monkeypatch.setitem(bcb.SETS, "pm", ("point_mass", {}))
+    args = bcb.parse(["--out", str(tmp_path / "out"), "--preset", "tiny", "--budget", "400", "--seeds", "2",
+                      "--eval-episodes", "2"])  # fmt: skip
+    set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
+    policy = bcb.clone(args, "pm", set_dir, tmp_path / "bc")["policy"]
+    first = bcb.a2c(args, "pm", Path(policy), tmp_path / "a2c")
+    assert first["complete"] and len(first["eval"]["success_rate_per_seed"]) == 2
+    assert (tmp_path / "a2c" / "final_eval.json").is_file()
+
+    def no_build(*_a, **_k):
+        raise AssertionError("a finished run was evaluated again")
+
+    monkeypatch.setattr(bcb.train, "build", no_build)
+    again = bcb.a2c(args, "pm", Path(policy), tmp_path / "a2c")
+    assert again["eval"] == first["eval"]
