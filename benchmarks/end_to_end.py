@@ -9,7 +9,10 @@ time until the sub-goal method's deterministic policy first reaches a success ta
 
 One call runs `sgd_jax.pipeline.learn.learn` (sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL, then each
 `--compare` method at the same budget), each RL run training at most `--time-limit` seconds in this call; rerun the
-same command to continue until the JSON says `complete` (a GPU job may be cut off after minutes). `--record NAME`
+same command to continue until the JSON says `complete` (a GPU job may be cut off after minutes). A call takes up to
+the stages + one `--time-limit` per RL run + each finished run's final evaluation (`--eval-episodes` a seed, mode and
+sampled: about a minute for 3 seeds x 64 x 2 ant_maze episodes on an H100): leave that room inside a job's limit, or
+the job's end cuts the evaluation and the JSON of that call. `--record NAME`
 first records the committed expert's set NAME into `--trajectories` when it is missing (`sgd_jax.experts sets`);
 that time is reported apart (`demonstrations_s`), since the demonstrations are the pipeline's input.
 
