@@ -60,7 +60,7 @@ def test_two_calls_one_run_segments_add_up_and_the_rerun_trains_nothing(tmp_path
     set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
     run, out = tmp_path / "run", tmp_path / "out.json"
     argv = ["--task", "point_mass", "--trajectories", str(set_dir), "--n-goals", "3", "--preset", "tiny",
-            "--compare", "a2c", "--budget", "400", "--seeds", "2", "--eval-episodes", "2", "--run-dir", str(run),
+            "--budget", "400", "--seeds", "2", "--eval-episodes", "2", "--run-dir", str(run),
             "--out", str(out)]  # fmt: skip
     assert end_to_end.main(argv) == 0
     first = json.loads(out.read_text())
@@ -75,7 +75,8 @@ def test_two_calls_one_run_segments_add_up_and_the_rerun_trains_nothing(tmp_path
             assert m["time_to_target"]["time_to_target_s"] == pytest.approx(m["stages_s"] + m["rl_wall_time_s"])
         else:
             assert m["time_to_target"] is None
-    assert first["methods"]["a2c"]["stages"] == ["bc"]
+    assert list(first["methods"]) == ["subgoal_svdd"]
+    assert first["methods"]["subgoal_svdd"]["stages"] == ["bc", "subgoals"]
     png = out.with_suffix(".png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the curves beside the JSON
     png.unlink()
@@ -91,5 +92,5 @@ def test_two_calls_one_run_segments_add_up_and_the_rerun_trains_nothing(tmp_path
     second = json.loads(out.read_text())
     assert len(second["segments"]) == 2 and second["segments"][1]["resumed"]
     assert all(s < 1.0 for s in second["segments"][1]["stages_s_this_call"].values())
-    assert {m: v["env_steps_per_seed"] for m, v in second["methods"].items()} == {"subgoal_svdd": 400, "a2c": 400}
-    assert second["methods"]["a2c"]["final"] == first["methods"]["a2c"]["final"]
+    assert second["methods"]["subgoal_svdd"]["env_steps_per_seed"] == 400
+    assert second["methods"]["subgoal_svdd"]["final"] == first["methods"]["subgoal_svdd"]["final"]
