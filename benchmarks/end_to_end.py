@@ -28,7 +28,7 @@ policy every `eval_every` chunks (`--eval-episodes` fresh episodes a seed); the 
 
 (`null` when none did; every evaluation is in the JSON's curve, per seed too). What the clocks leave out (process
 start, loading a set, building the env and the train state before the first chunk, the final evaluation) is the
-segments' wall time minus the stages' and RL runs' seconds: `overhead_s` in the JSON.
+segments' wall time minus the recording's, the stages' and the RL runs' seconds: `overhead_s` in the JSON.
 
 Writes `--out` (default `benchmarks/results/end_to_end_<device>_<task>.json`): the card and versions, the settings,
 the segments, the stages, each method's curve, time to target and final evaluation (RUN/summary.json); and beside it
@@ -238,6 +238,8 @@ def report(args: argparse.Namespace, cfg: LearnConfig, run_dir: Path, segments: 
         }
     accounted = sum(float(r["wall_s"] or 0.0) for r in stage_records.values())
     accounted += sum(m["rl_wall_time_s"] for m in methods.values())
+    demonstrations_s = next((s["record_s"] for s in segments if s.get("record_s") is not None), None)
+    accounted += demonstrations_s or 0.0
     total = sum(s["wall_s"] for s in segments if s.get("wall_s") is not None)
     return {
         "benchmark": "end_to_end",
@@ -245,7 +247,7 @@ def report(args: argparse.Namespace, cfg: LearnConfig, run_dir: Path, segments: 
         "argv": sys.argv[1:],
         "settings": {**vars(args), "learn": cfg.__dict__ | {"rl_a2c": cfg.rl_a2c}},
         "complete": bool(summary.get("complete")),
-        "demonstrations_s": next((s["record_s"] for s in segments if s.get("record_s") is not None), None),
+        "demonstrations_s": demonstrations_s,
         "segments": segments,
         "wall_s_all_segments": total,
         "overhead_s": total - accounted,
