@@ -50,10 +50,10 @@ T_START = time.perf_counter()
 
 from _common import describe_device, device_tag, write_json  # noqa: E402
 
-from sgd_jax import data  # noqa: E402
+from sgd_jax import data, loop  # noqa: E402
 from sgd_jax.core.atomic import atomic_write_text  # noqa: E402
 from sgd_jax.core.errors import InputError  # noqa: E402
-from sgd_jax.pipeline import stages  # noqa: E402
+from sgd_jax.pipeline import figures, stages  # noqa: E402
 from sgd_jax.pipeline.learn import LearnConfig, learn  # noqa: E402
 
 SEGMENTS_FILE = "end_to_end_segments.json"
@@ -83,22 +83,17 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def _value(text: str):
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
-def _pairs(items: list[str], what: str) -> dict:
+def _env(items: list[str]) -> dict:
+    """``--env KEY=VALUE`` as the task's options, values parsed as JSON where they parse, else strings."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise InputError(f"--{what} takes KEY=VALUE pairs, got {item!r}")
-        out[key] = _value(value)
+            raise InputError(f"--env takes KEY=VALUE pairs, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
     return out
 
 
@@ -120,16 +115,10 @@ def ensure_set(args: argparse.Namespace) -> float | None:
     return seconds
 
 
-def _lines(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 def curve(rl_dir: Path, seeds: int) -> list[dict]:
     """Every evaluation of one RL run: env steps a seed, wall_time, pooled and per-seed success and return."""
     out = []
-    for line in _lines(rl_dir / "metrics.jsonl"):
+    for line in loop.read_metrics(rl_dir):
         if "eval/success_rate" not in line:
             continue
         per_seed = line.get("eval/per_seed", {})
@@ -175,7 +164,7 @@ def plot(run_dir: Path, methods: list[str], seeds: int, out: Path, title: str, b
         for p in points:
             for v in p["per_seed_success_rate"] or []:
                 axes[0].scatter(p["env_steps_per_seed"] / 1e6, v, s=8, color=line.get_color(), alpha=0.5)
-        rows = _lines(rl / "metrics.jsonl")
+        rows = loop.read_metrics(rl)
         for ax, (_, key) in zip(axes[1:], panels[1:], strict=True):
             pts = [(r["units"] / seeds / 1e6, r[key]) for r in rows if key in r]
             ax.plot([a for a, _ in pts], [b for _, b in pts], color=line.get_color(), label=method)
@@ -220,7 +209,7 @@ def report(args: argparse.Namespace, cfg: LearnConfig, run_dir: Path, segments: 
         kinds = ["bc"] + ([stages.METHOD_STAGE[method]] if stages.METHOD_STAGE.get(method) else [])
         stage_s = sum(float(stage_records[k]["wall_s"] or 0.0) for k in kinds if k in stage_records)
         points = curve(run_dir / f"rl-{method}", cfg.seeds)
-        lines = _lines(run_dir / f"rl-{method}" / "metrics.jsonl")
+        lines = loop.read_metrics(run_dir / f"rl-{method}")
         final = summary.get("methods", {}).get(method, {}).get("eval")
         timed = list(points)
         if final is not None and lines:  # the final evaluation (same episodes a seed) at the run's last clock
@@ -273,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = LearnConfig(
             task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
             compare=tuple(args.compare), preset=args.preset, budget=args.budget, seeds=args.seeds,
-            env=_pairs(args.env, "env"), a2c=_pairs(args.a2c, "a2c"), eval_episodes=args.eval_episodes,
+            env=_env(args.env), a2c=figures.a2c_fields(args), eval_episodes=args.eval_episodes,
             time_limit=args.time_limit,
         )  # fmt: skip
         cfg.validate()
@@ -286,6 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         result = learn(cfg, run_dir, resume=resume)
     except (InputError, ValueError) as e:
         print(f"end_to_end: error: {e}", file=sys.stderr)
+        return 2
+    except SystemExit as e:  # figures.a2c_fields names a bad --a2c field or value
+        print(f"end_to_end: {e}", file=sys.stderr)
         return 2
     segments.append({
         "started_utc": started,

@@ -43,6 +43,8 @@ def test_the_curve_and_the_first_crossing_of_the_target(tmp_path):
         ([], "no trajectory set there"),
         (["--record", "ant_target"], "writes PARENT/ant_target"),
         (["--env", "obs_type"], "KEY=VALUE"),
+        (["--a2c", "no_such_field=1"], "expected FIELD=VALUE with FIELD one of"),
+        (["--a2c", "learning_rate=fast"], "learning_rate='fast': expected"),
         (["--budget", "0"], "budget must be >= 1"),
     ],
 )
