@@ -5,6 +5,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from envs_mjx.point_mass import PointMassConfig
@@ -212,3 +213,96 @@ def test_update_refits_or_freezes_the_observation_statistics(mode):
         np.testing.assert_allclose(np.asarray(new.obs_stats.mean), seen.mean(0), rtol=1e-5)
     pairs = zip(jax.tree.leaves(new.params), jax.tree.leaves(params), strict=True)
     assert any(not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in pairs)  # the gradient step ran either way
+
+
+def _labelled(params, label):
+    labels = jax.tree.leaves(networks.param_labels(params))
+    return [leaf for leaf, lab in zip(jax.tree.leaves(params), labels, strict=True) if lab == label]
+
+
+@pytest.mark.parametrize("kind", ["mlp_gaussian", "mlp_categorical", "conv"])
+def test_param_labels_split_what_only_the_value_reads(kind):
+    """Moving every "value" leaf leaves the policy as it was; with MLPs, moving every "policy" leaf leaves the
+    value as it was."""
+    obs_shape, num_actions = ((36, 36, 3), 5) if kind == "conv" else ((4,), 5 if kind == "mlp_categorical" else None)
+    net = networks.make_network(
+        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
+        obs_shape=obs_shape,
+        action_size=2,
+        num_actions=num_actions,
+    )
+    params = net.init(jax.random.PRNGKey(0), jnp.zeros(obs_shape, jnp.uint8 if kind == "conv" else jnp.float32))
+    obs = jax.random.uniform(jax.random.PRNGKey(1), (3, *obs_shape), minval=0, maxval=255 if kind == "conv" else 1)
+    labels = networks.param_labels(params)
+    assert set(jax.tree.leaves(labels)) == {"policy", "value"}
+
+    def moved(label):
+        return jax.tree.map(lambda p, lab: p + 0.5 if lab == label else p, params, labels)
+
+    def policy_out(out):
+        return out.dist.logits if num_actions else jnp.concatenate([out.dist.mean, out.dist.log_std], -1)
+
+    base = net.apply(params, obs)
+    after_policy, after_value = net.apply(moved("policy"), obs), net.apply(moved("value"), obs)
+    if kind == "conv":  # the torso both heads read is the policy's: frozen with it during a warm-up
+        assert set(jax.tree.leaves(labels["params"]["A3CTorso_0"])) == {"policy"}
+    else:
+        np.testing.assert_array_equal(after_policy.value, base.value)
+    np.testing.assert_array_equal(policy_out(after_value), policy_out(base))
+    assert not np.array_equal(policy_out(after_policy), policy_out(base))
+    assert not np.array_equal(after_value.value, base.value)
+
+
+def test_after_updates_drops_the_first_updates_then_starts_fresh():
+    inner = optax.adam(0.1)
+    opt = a2c.step.after_updates(inner, 3)
+    params = {"w": jnp.array([1.0, -2.0])}
+    state = opt.init(params)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        upd, state = opt.update({"w": jnp.asarray(rng.normal(size=2), jnp.float32)}, state, params)
+        np.testing.assert_array_equal(upd["w"], np.zeros(2))
+    for a, b in zip(jax.tree.leaves(state.inner), jax.tree.leaves(inner.init(params)), strict=True):
+        np.testing.assert_array_equal(a, b)  # the inner state never moved
+    g = {"w": jnp.array([0.3, -0.7])}
+    upd, state = opt.update(g, state, params)
+    fresh, _ = inner.update(g, inner.init(params), params)
+    np.testing.assert_array_equal(upd["w"], fresh["w"])  # Adam's first step, bias correction included
+    assert int(state.count) == 3  # saturates
+
+
+def test_value_warmup_moves_only_the_critic_for_its_updates():
+    T, B, D = 3, 4, 2
+    rng = np.random.default_rng(0)
+    net = networks.make_network(
+        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
+        obs_shape=(D,),
+        action_size=1,
+        num_actions=None,
+    )
+    params = net.init(jax.random.PRNGKey(0), jnp.zeros((D,)))
+    cfg = a2c.A2CConfig(value_warmup_updates=2, learning_rate=1e-2)
+    optimizer = a2c.make_optimizer(cfg)
+    learned = a2c.Learned(params=params, opt_state=optimizer.init(params), obs_stats=a2c.init_stats((D,)))
+    obs = jnp.asarray(rng.normal(size=(T, B, D)), jnp.float32)
+    batch = a2c.Batch(
+        obs=obs, next_obs=obs + 1.0, raw_action=jnp.asarray(rng.normal(size=(T, B, 1)), jnp.float32),
+        reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
+    )  # fmt: skip
+    history = [learned.params]
+    for i in range(3):
+        learned, _ = a2c.update(learned, batch, jax.random.PRNGKey(i), network=net, optimizer=optimizer, cfg=cfg)
+        history.append(learned.params)
+    for i in (1, 2):  # the warm-up: the policy as it started, the value moving
+        for a, b in zip(_labelled(history[i], "policy"), _labelled(params, "policy"), strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert any(
+            not np.array_equal(a, b)
+            for a, b in zip(_labelled(history[i], "value"), _labelled(history[i - 1], "value"), strict=True)
+        )
+    assert any(
+        not np.array_equal(a, b)
+        for a, b in zip(_labelled(history[3], "policy"), _labelled(params, "policy"), strict=True)
+    )
+    with pytest.raises(ValueError, match="a2c.value_warmup_updates must be >= 0"):
+        a2c.A2CConfig(value_warmup_updates=-1).validate()

@@ -48,6 +48,12 @@ class A2CConfig:
     program (`sgd_jax.train.make_train`) resolves it."""
     normalize_advantages: bool = False
     """Standardise the advantages of each batch (mean 0, std 1) in the policy loss."""
+    value_warmup_updates: int = 0
+    """Updates at the start of a run in which only the critic learns: the policy's parameters (for the conv torso,
+    the shared torso too) stay as they started and their optimiser state stays fresh, so that a cloned policy
+    (`--init-policy`) is not moved by the advantages of a critic that has not learnt yet. 0: none (the default, and
+    the optimiser is A2C's usual single chain); > 0: the policy and the value each get their own clipping and
+    optimiser (`make_optimizer`)."""
 
     def validate(self, prefix: str = "a2c") -> None:
         """Raises ValueError naming the field (`a2c.FIELD`) of an impossible setting."""
@@ -63,6 +69,8 @@ class A2CConfig:
         for name in ("max_grad_norm", "value_coef", "entropy_coef"):
             if float(getattr(self, name)) < 0:
                 raise ValueError(f"{prefix}.{name} must be >= 0, got {getattr(self, name)}")
+        if int(self.value_warmup_updates) < 0:
+            raise ValueError(f"{prefix}.value_warmup_updates must be >= 0, got {self.value_warmup_updates}")
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"{prefix}.optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
         if self.obs_stats not in OBS_STATS:

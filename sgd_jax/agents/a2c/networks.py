@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import flax.linen as nn
 import jax
@@ -260,6 +261,24 @@ class ActorCritic(nn.Module):
         dist = self._policy_head(policy_features)
         value = _dense(1, 1.0)(value_features)[..., 0]
         return NetworkOutput(dist=dist, value=value)
+
+
+#: The top-level modules of `ActorCritic`'s parameters that only the value reads: the value MLP and the value head
+#: (flax names the heads in creation order: the policy head `Dense_0`, the value head `Dense_1`).
+VALUE_MODULES = ("value_mlp", "Dense_1")
+
+
+def param_labels(params: Any) -> Any:
+    """The tree of `params` (`{"params": {module: ...}}`, as `ActorCritic.init` returns) with each leaf labelled
+    "value" (it only changes the value) or "policy" (everything else: the policy MLP and head, `log_std`, and the
+    conv torso the two heads share)."""
+    return {
+        coll: {
+            name: jax.tree.map(lambda _, n=name: "value" if n in VALUE_MODULES else "policy", sub)
+            for name, sub in tree.items()
+        }
+        for coll, tree in params.items()
+    }
 
 
 def resolve_torso(cfg: NetworkConfig, obs_ndim: int) -> str:

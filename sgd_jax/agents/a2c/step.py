@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -12,12 +12,11 @@ from flax import struct
 
 from sgd_jax.agents.a2c.config import A2CConfig
 from sgd_jax.agents.a2c.losses import Batch, loss
-from sgd_jax.agents.a2c.networks import ActorCritic
+from sgd_jax.agents.a2c.networks import ActorCritic, param_labels
 from sgd_jax.agents.a2c.stats import RunningStats, update_stats
 
 
-def make_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
-    """Gradient clipping to `max_grad_norm` (if > 0) followed by Adam or RMSProp."""
+def _base_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
     if cfg.optimizer == "adam":
         opt = optax.adam(cfg.learning_rate, eps=cfg.optimizer_eps)
     else:
@@ -25,6 +24,43 @@ def make_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
     if cfg.max_grad_norm > 0:
         return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), opt)
     return opt
+
+
+class _AfterState(NamedTuple):
+    count: jax.Array
+    """Updates seen, saturating at the warm-up's length."""
+    inner: Any
+
+
+def after_updates(inner: optax.GradientTransformation, n: int) -> optax.GradientTransformation:
+    """`inner`, but its first `n` updates are dropped: they return zero updates and leave `inner`'s state as it
+    was, so that when it starts, it starts as if fresh (Adam's moments and bias correction from its first step)."""
+
+    def init(params: Any) -> _AfterState:
+        return _AfterState(count=jnp.zeros((), jnp.int32), inner=inner.init(params))
+
+    def update(updates: Any, state: _AfterState, params: Any = None) -> tuple[Any, _AfterState]:
+        new_updates, new_inner = inner.update(updates, state.inner, params)
+        on = state.count >= n
+        new_updates = jax.tree.map(lambda u: jnp.where(on, u, jnp.zeros_like(u)), new_updates)
+        new_inner = jax.tree.map(lambda new, old: jnp.where(on, new, old), new_inner, state.inner)
+        return new_updates, _AfterState(count=jnp.minimum(state.count + 1, n), inner=new_inner)
+
+    return optax.GradientTransformation(init, update)
+
+
+def make_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
+    """Gradient clipping to `max_grad_norm` (if > 0) followed by Adam or RMSProp.
+
+    With `cfg.value_warmup_updates` > 0, the parameters are split into the policy's and the value's
+    (`networks.param_labels`), each with its own clipping and optimiser, and the policy's ignores the first
+    `value_warmup_updates` updates (`after_updates`): the critic learns alone first."""
+    if cfg.value_warmup_updates <= 0:
+        return _base_optimizer(cfg)
+    return optax.multi_transform(
+        {"policy": after_updates(_base_optimizer(cfg), int(cfg.value_warmup_updates)), "value": _base_optimizer(cfg)},
+        param_labels,
+    )
 
 
 @struct.dataclass
