@@ -82,6 +82,40 @@ def test_resume_refuses_a_different_config_and_fresh_runs_refuse_old_dirs(tmp_pa
         loop.run(_counter_learner(), run_dir=tmp_path / "new", total_units=0, config={}, progress=False)
 
 
+def test_resume_takes_a_setting_added_since_at_its_default(tmp_path):
+    """A run whose config.json predates a setting resumes when the setting is at its default, not otherwise."""
+    loop.run(_counter_learner(), run_dir=tmp_path, total_units=20, config={"net": {"width": 8}}, progress=False)
+    defaults = {"net": {"width": 4, "warmup": 0}}
+    newer = {"net": {"width": 8, "warmup": 0}}
+    result = loop.run(
+        _counter_learner(), run_dir=tmp_path, total_units=40, config=newer, config_defaults=defaults, resume=True,
+        progress=False,
+    )  # fmt: skip
+    assert result.units == 40
+    assert json.loads((tmp_path / "config.json").read_text()) == {"net": {"width": 8}}  # the run's own record stays
+    for config in ({"net": {"width": 8, "warmup": 5}}, {"net": {"width": 4, "warmup": 0}}):  # not at its default;
+        with pytest.raises(ValueError, match="cannot resume"):  # or a setting the old run had, changed
+            loop.run(
+                _counter_learner(), run_dir=tmp_path, total_units=60, config=config, config_defaults=defaults,
+                resume=True, progress=False,
+            )  # fmt: skip
+
+
+@pytest.mark.jit
+def test_train_resumes_a_run_recorded_before_value_warmup_existed(tmp_path):
+    cfg = train.make_config("point_mass", "dense", "tiny", train={"total_steps": 400})
+    train.train(cfg, tmp_path, progress=False)
+    path = tmp_path / "config.json"
+    old = json.loads(path.read_text())
+    del old["train"]["a2c"]["value_warmup_updates"]  # as a run of an earlier version wrote it
+    path.write_text(json.dumps(old))
+    result = train.train(dataclasses.replace(cfg, total_steps=800), tmp_path, resume=True, progress=False)
+    assert result.units == 800
+    changed = dataclasses.replace(cfg, total_steps=1200, a2c=dataclasses.replace(cfg.a2c, value_warmup_updates=3))
+    with pytest.raises(ValueError, match="value_warmup_updates"):
+        train.train(changed, tmp_path, resume=True, progress=False)
+
+
 def test_hooks_on_chunk_and_should_stop(tmp_path):
     def on_chunk(state, metrics):
         return state.replace(x=state.x + 10.0), {"hooked": float(state.x)}

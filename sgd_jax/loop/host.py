@@ -289,6 +289,7 @@ def run(
     run_dir: str | os.PathLike[str],
     total_units: int,
     config: dict,
+    config_defaults: dict | None = None,
     resume: bool = False,
     seed: int = 0,
     checkpoint_every: int = 1,
@@ -306,6 +307,8 @@ def run(
       run_dir: the run directory (created).
       total_units: stop once this many units are done (a whole number of chunks, rounded up).
       config: the run's config, JSON-able; written to config.json, compared on resume.
+      config_defaults: each setting's default, nested like `config` (or None): on resume, a setting the old
+        config.json lacks and `config` holds at its default (one added to the code since) is not a difference.
       resume: continue from the latest checkpoint in `run_dir`; without one, a fresh run starts, saying so in one
         line on stderr ("no checkpoint in RUN_DIR: starting a fresh run"), so a job that always passes resume
         (a wall-clock allowance, a retried job) starts and continues with one command line.
@@ -328,7 +331,9 @@ def run(
     t_call = time.perf_counter()
     run_dir = Path(run_dir).absolute()
     with exclusive("run", run_dir, wait=False, what="the run directory"):  # held until the last checkpoint
-        old_config = check_run_dir(run_dir, config, resume)  # nothing is written until the first state exists
+        old_config = check_run_dir(
+            run_dir, config, resume, config_defaults
+        )  # nothing is written until the first state exists
         best = _Best(best_metric)
         state, meta, checkpointer = _start(learner, run_dir, jax.random.PRNGKey(seed), best, resume)
         write_run_config(run_dir, config, old_config)

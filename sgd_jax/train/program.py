@@ -238,6 +238,15 @@ def run_config(cfg: TrainConfig) -> dict:
     return {"train": d, "task_config": dataclasses.asdict(env.config), "runtime": cfg.layout()}
 
 
+def run_config_defaults(cfg: TrainConfig) -> dict:
+    """Every setting of `run_config` at its default (TrainConfig's fields, the task config's fields): what a run
+    started before a setting existed is taken to have trained with."""
+    d = TrainConfig(task=cfg.task).to_dict()
+    for name in RUN_LENGTH_FIELDS:
+        d.pop(name)
+    return {"train": d, "task_config": dataclasses.asdict(type(make_env(cfg.task, cfg.env).config)())}
+
+
 def train(
     cfg: TrainConfig, run_dir: str | Path, *, resume: bool = False, progress: bool = True, init_params: Any = None
 ) -> loop.RunResult:
@@ -248,6 +257,7 @@ def train(
         run_dir=run_dir,
         total_units=cfg.total_steps,
         config=run_config(cfg),
+        config_defaults=run_config_defaults(cfg),
         resume=resume,
         seed=cfg.seed,
         checkpoint_every=cfg.checkpoint_every,
