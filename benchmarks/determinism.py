@@ -21,8 +21,14 @@ line by line in their metrics.jsonl, every key but the clocks (`wall_time`, `uni
 (their JSON text): `identical` says whether every run of the variant wrote the same metrics, and `differences` lists
 the first differing keys of each run against the first (chunk, key, both values). A variant's rate is its runs'
 median steady env-steps/s, from the metrics' own `wall_time`: the env steps after the first chunk (which holds the
-compilation) over the seconds after it, evaluations included as in any run (`--eval-every`). On a CPU only the
-``default`` variant means anything (the flags are GPU flags, ignored there).
+compilation) over the seconds after it, the chunks that end with an evaluation (`--eval-every`) left out. Each
+training process runs alone, without the compilation cache and without preallocating the device's memory (this
+process touches the device only after the runs, to name it). On a CPU only the ``default`` variant means anything
+(the flags are GPU flags, ignored there).
+
+A run that fails (its exit code, `--run-timeout`, fewer than 2 metrics lines) stops the benchmark with exit 1:
+the JSON is still written, with `complete: false`, the `error` and every variant finished before it, and the run
+directories are kept (the temporary folder too) to read.
 
 Writes a JSON (`--out`, default `benchmarks/results/determinism_<device>_<task>.json`): the card and versions, the
 command, and per variant its flags, each run's steady rate and wall seconds, `identical`, `differences`, and its
@@ -44,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # this process only writes the JSON
 
 from _common import describe_device, device_tag, write_json  # noqa: E402
 
@@ -89,11 +97,14 @@ def compare_metrics(first: list[dict], other: list[dict], limit: int = 5) -> lis
 
 
 def steady_rate(lines: list[dict]) -> float | None:
-    """Env steps per second after the first chunk (the compilation's), from the lines' own `units` and `wall_time`."""
-    if len(lines) < 2:
-        return None
-    units = lines[-1]["units"] - lines[0]["units"]
-    seconds = lines[-1]["wall_time"] - lines[0]["wall_time"]
+    """Env steps per second after the first chunk (the compilation's), from the lines' own `units` and `wall_time`,
+    leaving out the chunks that ended with an evaluation (its episodes, and the first one's compilation)."""
+    units = seconds = 0.0
+    for prev, line in zip(lines, lines[1:], strict=False):
+        if any(key.startswith("eval/") for key in line):
+            continue
+        units += line["units"] - prev["units"]
+        seconds += line["wall_time"] - prev["wall_time"]
     return units / seconds if seconds > 0 else None
 
 
@@ -106,20 +117,42 @@ def train_command(args: argparse.Namespace, run_dir: Path) -> list[str]:
     return cmd
 
 
-def run_variant(args: argparse.Namespace, name: str, flags: tuple[str, ...], work: Path) -> dict[str, Any]:
-    env = dict(os.environ)
+class RunFailed(RuntimeError):
+    """One training process failed (its exit code, or no metrics to compare)."""
+
+
+def child_env(flags: tuple[str, ...]) -> dict[str, str]:
+    """The training process's environment: the variant's XLA flags added, no compilation cache (a second process
+    must compile and autotune for itself), no memory preallocation (a variant's processes run one at a time)."""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     env["XLA_FLAGS"] = " ".join(filter(None, (env.get("XLA_FLAGS", ""), *flags)))
-    runs, metrics = [], []
+    env["JAX_ENABLE_COMPILATION_CACHE"] = "false"
+    return env
+
+
+def run_variant(args: argparse.Namespace, name: str, flags: tuple[str, ...], work: Path) -> dict[str, Any]:
+    runs: list[dict[str, Any]] = []
+    metrics: list[list[dict]] = []
     for rep in range(args.repeats):
         run_dir = work / name / f"run{rep}"
-        cmd = train_command(args, run_dir)
+        shutil.rmtree(run_dir, ignore_errors=True)  # a reused --work-dir: this run starts afresh
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+        try:
+            proc = subprocess.run(
+                train_command(args, run_dir), cwd=REPO, env=child_env(flags), capture_output=True, text=True,
+                timeout=args.run_timeout or None,
+            )  # fmt: skip
+        except subprocess.TimeoutExpired:
+            raise RunFailed(
+                f"variant {name} run {rep} ran past --run-timeout {args.run_timeout} s ({run_dir})"
+            ) from None
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             sys.stderr.write(proc.stderr[-4000:])
-            raise SystemExit(f"determinism: variant {name} run {rep} failed with exit {proc.returncode}")
+            raise RunFailed(f"variant {name} run {rep} failed with exit {proc.returncode} ({run_dir})")
         lines = read_metrics(run_dir)
+        if len(lines) < 2:
+            raise RunFailed(f"variant {name} run {rep} wrote {len(lines)} metrics lines in {run_dir}: need >= 2 chunks")
         metrics.append(lines)
         rate = steady_rate(lines)
         runs.append({"wall_s": wall, "chunks": len(lines), "steady_env_steps_per_s": rate})
@@ -138,7 +171,7 @@ def run_variant(args: argparse.Namespace, name: str, flags: tuple[str, ...], wor
         "final_line": {
             k: metrics[0][-1].get(k)
             for k in ("units", "dense_return", "eval/success_rate", "loss/total")
-            if metrics[0] and k in metrics[0][-1]
+            if k in metrics[0][-1]
         },
     }
 
@@ -155,31 +188,39 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=2, help="processes per variant (>= 2 to compare)")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--work-dir", default=None, help="where the runs go (default: a temporary folder, removed)")
+    p.add_argument("--run-timeout", type=float, default=0.0, help="seconds one training process may take (0: none)")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     if args.repeats < 2:
         p.error(f"--repeats must be >= 2 to compare runs, got {args.repeats}")
     if args.total_steps <= 0:
         p.error(f"--total-steps must be positive, got {args.total_steps}")
+    work = Path(args.work_dir).resolve() if args.work_dir else Path(tempfile.mkdtemp(prefix="determinism_"))
+    result: dict[str, Any] = {
+        "benchmark": "determinism",
+        "command": train_command(args, Path("RUN"))[1:],
+        "settings": vars(args),
+        "variants": {},
+        "complete": False,
+    }
+    failed = None
+    try:
+        for name in args.variants:
+            result["variants"][name] = run_variant(args, name, VARIANTS[name], work)
+        result["complete"] = True
+    except RunFailed as exc:
+        failed = str(exc)
+        result["error"] = failed
+    finally:
+        if not args.work_dir and failed is None:
+            shutil.rmtree(work, ignore_errors=True)
+    # the parent touches the device only now, so that it holds none of its memory while the runs train
+    result["device"] = describe_device()
     out = (
         Path(args.out)
         if args.out
         else Path(__file__).parent / "results" / f"determinism_{device_tag()}_{args.task}.json"
     )
-    work = Path(args.work_dir) if args.work_dir else Path(tempfile.mkdtemp(prefix="determinism_"))
-    result: dict[str, Any] = {
-        "benchmark": "determinism",
-        "device": describe_device(),
-        "command": train_command(args, Path("RUN"))[1:],
-        "settings": vars(args),
-        "variants": {},
-    }
-    try:
-        for name in args.variants:
-            result["variants"][name] = run_variant(args, name, VARIANTS[name], work)
-    finally:
-        if not args.work_dir:
-            shutil.rmtree(work, ignore_errors=True)
     base = result["variants"].get("default", {}).get("steady_env_steps_per_s")
     for v in result["variants"].values():
         rate = v["steady_env_steps_per_s"]
@@ -191,6 +232,11 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     write_json(result, out)
+    if failed is not None:
+        print(
+            f"determinism: {failed}; the runs so far are in {out}, the run directories kept in {work}", file=sys.stderr
+        )
+        return 1
     return 0
 
 

@@ -1,5 +1,6 @@
 """A2C: advantages against a plain loop, the loss against a hand computation, policies, statistics, learning."""
 
+import functools
 import math
 
 import jax
@@ -220,6 +221,7 @@ def _labelled(params, label):
     return [leaf for leaf, lab in zip(jax.tree.leaves(params), labels, strict=True) if lab == label]
 
 
+@pytest.mark.jit  # the conv torso's forward, jitted: seconds instead of tens
 @pytest.mark.parametrize("kind", ["mlp_gaussian", "mlp_categorical", "conv"])
 def test_param_labels_split_what_only_the_value_reads(kind):
     """Moving every "value" leaf leaves the policy as it was; with MLPs, moving every "policy" leaf leaves the
@@ -242,8 +244,9 @@ def test_param_labels_split_what_only_the_value_reads(kind):
     def policy_out(out):
         return out.dist.logits if num_actions else jnp.concatenate([out.dist.mean, out.dist.log_std], -1)
 
-    base = net.apply(params, obs)
-    after_policy, after_value = net.apply(moved("policy"), obs), net.apply(moved("value"), obs)
+    apply = jax.jit(net.apply)
+    base = apply(params, obs)
+    after_policy, after_value = apply(moved("policy"), obs), apply(moved("value"), obs)
     if kind == "conv":  # the torso both heads read is the policy's: frozen with it during a warm-up
         assert set(jax.tree.leaves(labels["params"]["A3CTorso_0"])) == {"policy"}
     else:
@@ -271,6 +274,7 @@ def test_after_updates_drops_the_first_updates_then_starts_fresh():
     assert int(state.count) == 3  # saturates
 
 
+@pytest.mark.jit  # three updates, jitted once
 def test_value_warmup_moves_only_the_critic_for_its_updates():
     T, B, D = 3, 4, 2
     rng = np.random.default_rng(0)
@@ -290,8 +294,9 @@ def test_value_warmup_moves_only_the_critic_for_its_updates():
         reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
     )  # fmt: skip
     history = [learned.params]
+    step = jax.jit(functools.partial(a2c.update, network=net, optimizer=optimizer, cfg=cfg))
     for i in range(3):
-        learned, _ = a2c.update(learned, batch, jax.random.PRNGKey(i), network=net, optimizer=optimizer, cfg=cfg)
+        learned, _ = step(learned, batch, jax.random.PRNGKey(i))
         history.append(learned.params)
     for i in (1, 2):  # the warm-up: the policy as it started, the value moving
         for a, b in zip(_labelled(history[i], "policy"), _labelled(params, "policy"), strict=True):

@@ -37,10 +37,21 @@ def test_compare_metrics_ignores_the_clocks_and_finds_the_first_bit_that_differs
     assert short[0] == {"chunk": None, "key": "lines", "first": 2, "other": 1}
 
 
-def test_steady_rate_leaves_the_first_chunk_out():
+def test_steady_rate_leaves_the_first_chunk_and_evaluation_chunks_out():
     lines = [_line(1, 100, 50.0, 0.0), _line(2, 200, 51.0, 0.0), _line(3, 300, 52.0, 0.0)]
     assert determinism.steady_rate(lines) == pytest.approx(100.0)
     assert determinism.steady_rate(lines[:1]) is None
+    evaluated = {**_line(4, 400, 62.0, 0.0), "eval/success_rate": 0.5}  # 10 s: the evaluation's episodes
+    assert determinism.steady_rate([*lines, evaluated, _line(5, 500, 63.0, 0.0)]) == pytest.approx(100.0)
+
+
+def test_a_failing_run_writes_what_it_has_and_exits_1(tmp_path):
+    out, work = tmp_path / "d.json", tmp_path / "work"
+    argv = ["--task", "no_such_task", "--variants", "default", "--work-dir", str(work), "--out", str(out)]
+    assert determinism.main(argv) == 1
+    result = json.loads(out.read_text())
+    assert result["complete"] is False and "variant default run 0 failed" in result["error"]
+    assert result["variants"] == {} and result["device"]["backend"] == "cpu"
 
 
 def test_refuses_a_single_repeat(tmp_path):
@@ -60,7 +71,7 @@ def test_two_processes_of_one_tiny_run_agree_bit_for_bit(tmp_path):
         "--total-steps",
         "3200",
         "--eval-every",
-        "1",
+        "2",
         "--variants",
         "default",
         "--work-dir",
@@ -75,3 +86,4 @@ def test_two_processes_of_one_tiny_run_agree_bit_for_bit(tmp_path):
     assert len(v["runs"]) == 2 and all(r["chunks"] >= 2 for r in v["runs"])
     assert v["steady_env_steps_per_s"] > 0 and v["rate_vs_default"] == 1.0
     assert result["device"]["backend"] == "cpu" and "eval/success_rate" in v["final_line"]
+    assert result["complete"] is True and "error" not in result

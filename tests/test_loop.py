@@ -116,6 +116,29 @@ def test_train_resumes_a_run_recorded_before_value_warmup_existed(tmp_path):
         train.train(changed, tmp_path, resume=True, progress=False)
 
 
+@pytest.mark.jit
+def test_value_warmup_trains_two_seeds_and_resumes_exactly(tmp_path):
+    """The split optimiser state (warm-up on) checkpoints and restores: 400 + resumed 400 equals 800 at once."""
+    cfg = train.make_config(
+        "point_mass", "dense", "tiny", train={"total_steps": 1600, "seeds": 2}, a2c={"value_warmup_updates": 6}
+    )
+    whole = train.train(cfg, tmp_path / "whole", progress=False)
+    train.train(dataclasses.replace(cfg, total_steps=800), tmp_path / "cut", progress=False)
+    resumed = train.train(cfg, tmp_path / "cut", resume=True, progress=False)
+    assert resumed.units == whole.units == 1600
+    for a, b in zip(jax.tree.leaves(whole.state.params), jax.tree.leaves(resumed.state.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    strip = [
+        {k: v for k, v in line.items() if k not in ("wall_time", "units_per_s")}
+        for line in loop.read_metrics(tmp_path / "whole")
+    ]
+    again = [
+        {k: v for k, v in line.items() if k not in ("wall_time", "units_per_s")}
+        for line in loop.read_metrics(tmp_path / "cut")
+    ]
+    assert strip == again
+
+
 def test_hooks_on_chunk_and_should_stop(tmp_path):
     def on_chunk(state, metrics):
         return state.replace(x=state.x + 10.0), {"hooked": float(state.x)}

@@ -307,8 +307,9 @@ def run(
       run_dir: the run directory (created).
       total_units: stop once this many units are done (a whole number of chunks, rounded up).
       config: the run's config, JSON-able; written to config.json, compared on resume.
-      config_defaults: each setting's default, nested like `config` (or None): on resume, a setting the old
-        config.json lacks and `config` holds at its default (one added to the code since) is not a difference.
+      config_defaults: settings added to the code since runs were recorded without them, nested like `config`, at
+        the default that trains as those runs did (or None): on resume, such a setting the old config.json lacks
+        and `config` holds at that value is not a difference.
       resume: continue from the latest checkpoint in `run_dir`; without one, a fresh run starts, saying so in one
         line on stderr ("no checkpoint in RUN_DIR: starting a fresh run"), so a job that always passes resume
         (a wall-clock allowance, a retried job) starts and continues with one command line.

@@ -76,7 +76,8 @@ def check_run_dir(run_dir: Path, config: dict, resume: bool, defaults: dict | No
     Raises ValueError for a file in its place, a config.json that does not parse or (on resume) differs from
     `config` outside its runtime section, and FileExistsError for a fresh run into a directory that holds one.
     `defaults` (nested like `config`): a key the old config.json lacks whose value in `config` is its value here (a
-    setting added to the code since the run started, left at its default) is not a difference.
+    setting added to the code since the run started, left at the default that trains as the run did) is not a
+    difference. Only settings whose default reproduces the code's behaviour before them belong in `defaults`.
     """
     if run_dir.exists() and not run_dir.is_dir():
         raise InputFileError(run_dir, "is a file, not a run directory")

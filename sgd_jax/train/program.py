@@ -238,13 +238,23 @@ def run_config(cfg: TrainConfig) -> dict:
     return {"train": d, "task_config": dataclasses.asdict(env.config), "runtime": cfg.layout()}
 
 
+#: Settings added to the code after runs were recorded without them, at the default that trains as those runs did
+#: (dotted keys of `run_config`): a resumed run whose config.json lacks one takes it at this value. Only a setting
+#: whose default reproduces the behaviour from before it existed belongs here.
+ADDED_SETTINGS = {"train.a2c.value_warmup_updates": 0}
+
+
 def run_config_defaults(cfg: TrainConfig) -> dict:
-    """Every setting of `run_config` at its default (TrainConfig's fields, the task config's fields): what a run
-    started before a setting existed is taken to have trained with."""
-    d = TrainConfig(task=cfg.task).to_dict()
-    for name in RUN_LENGTH_FIELDS:
-        d.pop(name)
-    return {"train": d, "task_config": dataclasses.asdict(type(make_env(cfg.task, cfg.env).config)())}
+    """`ADDED_SETTINGS` nested like `run_config` (what `loop.run`'s `config_defaults` takes)."""
+    del cfg
+    out: dict = {}
+    for key, value in ADDED_SETTINGS.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
 
 
 def train(

@@ -51,9 +51,9 @@ class A2CConfig:
     value_warmup_updates: int = 0
     """Updates at the start of a run in which only the critic learns: the policy's parameters (for the conv torso,
     the shared torso too) stay as they started and their optimiser state stays fresh, so that a cloned policy
-    (`--init-policy`) is not moved by the advantages of a critic that has not learnt yet. 0: none (the default, and
-    the optimiser is A2C's usual single chain); > 0: the policy and the value each get their own clipping and
-    optimiser (`make_optimizer`)."""
+    (`--init-policy`) is not moved by the advantages of a critic that has not learnt yet. 0: none (the default).
+    During the warm-up the value's gradient is clipped by its own norm; after it, the optimiser is A2C's usual one
+    (`make_optimizer`)."""
 
     def validate(self, prefix: str = "a2c") -> None:
         """Raises ValueError naming the field (`a2c.FIELD`) of an impossible setting."""

@@ -258,6 +258,8 @@ class ActorCritic(nn.Module):
         else:
             policy_features = MLP(cfg.policy_hidden_sizes, cfg.activation, name="policy_mlp")(obs)
             value_features = MLP(cfg.value_hidden_sizes, cfg.activation, name="value_mlp")(obs)
+        # The policy head first, then the value head: flax names them Dense_0 and Dense_1 in this order, and
+        # `param_labels` (the value warm-up) reads the value's parameters by those names (VALUE_MODULES).
         dist = self._policy_head(policy_features)
         value = _dense(1, 1.0)(value_features)[..., 0]
         return NetworkOutput(dist=dist, value=value)

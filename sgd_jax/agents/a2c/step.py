@@ -16,11 +16,13 @@ from sgd_jax.agents.a2c.networks import ActorCritic, param_labels
 from sgd_jax.agents.a2c.stats import RunningStats, update_stats
 
 
-def _base_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
+def _adaptive(cfg: A2CConfig) -> optax.GradientTransformation:
     if cfg.optimizer == "adam":
-        opt = optax.adam(cfg.learning_rate, eps=cfg.optimizer_eps)
-    else:
-        opt = optax.rmsprop(cfg.learning_rate, decay=cfg.rmsprop_decay, eps=cfg.optimizer_eps)
+        return optax.adam(cfg.learning_rate, eps=cfg.optimizer_eps)
+    return optax.rmsprop(cfg.learning_rate, decay=cfg.rmsprop_decay, eps=cfg.optimizer_eps)
+
+
+def _clipped(cfg: A2CConfig, opt: optax.GradientTransformation) -> optax.GradientTransformation:
     if cfg.max_grad_norm > 0:
         return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), opt)
     return opt
@@ -49,18 +51,40 @@ def after_updates(inner: optax.GradientTransformation, n: int) -> optax.Gradient
     return optax.GradientTransformation(init, update)
 
 
+def zero_policy_gradients(n: int) -> optax.GradientTransformation:
+    """For its first `n` updates, the policy's gradients (`param_labels` "policy") are set to 0, the value's pass;
+    then everything passes. Before the clipping, so that the value's gradient is clipped by its own norm then."""
+
+    def init(params: Any) -> jax.Array:
+        del params
+        return jnp.zeros((), jnp.int32)
+
+    def update(updates: Any, count: jax.Array, params: Any = None) -> tuple[Any, jax.Array]:
+        del params
+        on = count >= n
+        out = jax.tree.map(
+            lambda u, label: u if label == "value" else jnp.where(on, u, jnp.zeros_like(u)),
+            updates,
+            param_labels(updates),
+        )
+        return out, jnp.minimum(count + 1, n)
+
+    return optax.GradientTransformation(init, update)
+
+
 def make_optimizer(cfg: A2CConfig) -> optax.GradientTransformation:
     """Gradient clipping to `max_grad_norm` (if > 0) followed by Adam or RMSProp.
 
-    With `cfg.value_warmup_updates` > 0, the parameters are split into the policy's and the value's
-    (`networks.param_labels`), each with its own clipping and optimiser, and the policy's ignores the first
-    `value_warmup_updates` updates (`after_updates`): the critic learns alone first."""
+    With `cfg.value_warmup_updates` = N > 0, for the first N updates the policy's gradients are zeroed before the
+    clipping (`zero_policy_gradients`: the value's are clipped by their own norm) and the policy's Adam / RMSProp
+    ignores them (`after_updates` over the policy's parameters, `networks.param_labels`): the critic learns alone
+    and the policy starts from a fresh optimiser state. After the warm-up the chain is A2C's usual one, one global
+    clipping over all gradients, then the same element-wise Adam / RMSProp (the policy's with its own step count)."""
     if cfg.value_warmup_updates <= 0:
-        return _base_optimizer(cfg)
-    return optax.multi_transform(
-        {"policy": after_updates(_base_optimizer(cfg), int(cfg.value_warmup_updates)), "value": _base_optimizer(cfg)},
-        param_labels,
-    )
+        return _clipped(cfg, _adaptive(cfg))
+    n = int(cfg.value_warmup_updates)
+    split = optax.multi_transform({"policy": after_updates(_adaptive(cfg), n), "value": _adaptive(cfg)}, param_labels)
+    return optax.chain(zero_policy_gradients(n), _clipped(cfg, split))
 
 
 @struct.dataclass
