@@ -181,29 +181,40 @@ def cfg_start_radius() -> float:
     return PointMassConfig().start_radius
 
 
+def _small_net(obs_dim):
+    """An MLP actor-critic of 8 hidden units on `[obs_dim]` states, one action, and its parameters."""
+    net = networks.make_network(
+        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
+        obs_shape=(obs_dim,),
+        action_size=1,
+        num_actions=None,
+    )
+    return net, net.init(jax.random.PRNGKey(0), jnp.zeros((obs_dim,)))
+
+
+def _random_batch(rng, obs):
+    """An unroll `[T, B]` on `obs` with random actions and rewards and no episode end."""
+    T, B = obs.shape[:2]
+    return a2c.Batch(
+        obs=obs, next_obs=obs + 1.0, raw_action=jnp.asarray(rng.normal(size=(T, B, 1)), jnp.float32),
+        reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
+    )  # fmt: skip
+
+
 @pytest.mark.parametrize("mode", ["refit", "auto", "freeze"])
 def test_update_refits_or_freezes_the_observation_statistics(mode):
     """`obs_stats="freeze"` keeps the statistics a run starts with (a clone's) while the gradient step still runs;
     "refit" and "auto" (what `update` alone reads as refit) add the batch."""
     rng = np.random.default_rng(0)
     T, B, D = 3, 4, 2
-    net = networks.make_network(
-        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
-        obs_shape=(D,),
-        action_size=1,
-        num_actions=None,
-    )
-    params = net.init(jax.random.PRNGKey(0), jnp.zeros((D,)))
+    net, params = _small_net(D)
     cfg = a2c.A2CConfig(obs_stats=mode)
     first = rng.normal(size=(10, D)).astype(np.float32)
     start = a2c.update_stats(a2c.init_stats((D,)), jnp.asarray(first))
     optimizer = a2c.make_optimizer(cfg)
     learned = a2c.Learned(params=params, opt_state=optimizer.init(params), obs_stats=start)
     obs = jnp.asarray(rng.normal(5.0, 2.0, size=(T, B, D)), jnp.float32)
-    batch = a2c.Batch(
-        obs=obs, next_obs=obs + 1.0, raw_action=jnp.asarray(rng.normal(size=(T, B, 1)), jnp.float32),
-        reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
-    )  # fmt: skip
+    batch = _random_batch(rng, obs)
     new, _ = a2c.update(learned, batch, jax.random.PRNGKey(1), network=net, optimizer=optimizer, cfg=cfg)
     if mode == "freeze":
         for a, b in zip(jax.tree.leaves(new.obs_stats), jax.tree.leaves(start), strict=True):
@@ -278,21 +289,11 @@ def test_after_updates_drops_the_first_updates_then_starts_fresh():
 def test_value_warmup_moves_only_the_critic_for_its_updates():
     T, B, D = 3, 4, 2
     rng = np.random.default_rng(0)
-    net = networks.make_network(
-        NetworkConfig(policy_hidden_sizes=(8,), value_hidden_sizes=(8,)),
-        obs_shape=(D,),
-        action_size=1,
-        num_actions=None,
-    )
-    params = net.init(jax.random.PRNGKey(0), jnp.zeros((D,)))
+    net, params = _small_net(D)
     cfg = a2c.A2CConfig(value_warmup_updates=2, learning_rate=1e-2)
     optimizer = a2c.make_optimizer(cfg)
     learned = a2c.Learned(params=params, opt_state=optimizer.init(params), obs_stats=a2c.init_stats((D,)))
-    obs = jnp.asarray(rng.normal(size=(T, B, D)), jnp.float32)
-    batch = a2c.Batch(
-        obs=obs, next_obs=obs + 1.0, raw_action=jnp.asarray(rng.normal(size=(T, B, 1)), jnp.float32),
-        reward=jnp.asarray(rng.normal(size=(T, B)), jnp.float32), termination=jnp.zeros((T, B)), done=jnp.zeros((T, B)),
-    )  # fmt: skip
+    batch = _random_batch(rng, jnp.asarray(rng.normal(size=(T, B, D)), jnp.float32))
     history = [learned.params]
     step = jax.jit(functools.partial(a2c.update, network=net, optimizer=optimizer, cfg=cfg))
     for i in range(3):
