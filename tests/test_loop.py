@@ -85,7 +85,7 @@ def test_resume_refuses_a_different_config_and_fresh_runs_refuse_old_dirs(tmp_pa
 def test_resume_takes_a_setting_added_since_at_its_default(tmp_path):
     """A run whose config.json predates a setting resumes when the setting is at its default, not otherwise."""
     loop.run(_counter_learner(), run_dir=tmp_path, total_units=20, config={"net": {"width": 8}}, progress=False)
-    defaults = {"net": {"width": 4, "warmup": 0}}
+    defaults = {"net.width": 4, "net.warmup": 0}
     newer = {"net": {"width": 8, "warmup": 0}}
     result = loop.run(
         _counter_learner(), run_dir=tmp_path, total_units=40, config=newer, config_defaults=defaults, resume=True,

@@ -27,7 +27,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -289,7 +289,7 @@ def run(
     run_dir: str | os.PathLike[str],
     total_units: int,
     config: dict,
-    config_defaults: dict | None = None,
+    config_defaults: Mapping[str, Any] | None = None,
     resume: bool = False,
     seed: int = 0,
     checkpoint_every: int = 1,
@@ -307,7 +307,7 @@ def run(
       run_dir: the run directory (created).
       total_units: stop once this many units are done (a whole number of chunks, rounded up).
       config: the run's config, JSON-able; written to config.json, compared on resume.
-      config_defaults: settings added to the code since runs were recorded without them, nested like `config`, at
+      config_defaults: settings added to the code since runs were recorded without them, as dotted keys of `config`, at
         the default that trains as those runs did (or None): on resume, such a setting the old config.json lacks
         and `config` holds at that value is not a difference.
       resume: continue from the latest checkpoint in `run_dir`; without one, a fresh run starts, saying so in one

@@ -70,12 +70,13 @@ RUNTIME_KEY = "runtime"
 a run resumes."""
 
 
-def check_run_dir(run_dir: Path, config: dict, resume: bool, defaults: dict | None = None) -> dict | None:
+def check_run_dir(run_dir: Path, config: dict, resume: bool, defaults: Mapping[str, Any] | None = None) -> dict | None:
     """Checks that `run_dir` can take this run, writing nothing; returns its config.json on a resume (None if none).
 
     Raises ValueError for a file in its place, a config.json that does not parse or (on resume) differs from
     `config` outside its runtime section, and FileExistsError for a fresh run into a directory that holds one.
-    `defaults` (nested like `config`): a key the old config.json lacks whose value in `config` is its value here (a
+    `defaults` (dotted keys of `config`, as `config_diff` names them): a key the old config.json lacks whose value
+    in `config` is its value here (a
     setting added to the code since the run started, left at the default that trains as the run did) is not a
     difference. Only settings whose default reproduces the code's behaviour before them belong in `defaults`.
     """
@@ -86,8 +87,8 @@ def check_run_dir(run_dir: Path, config: dict, resume: bool, defaults: dict | No
         old = read_json(cfg_path, "run config")
         diff = [k for k in config_diff(old, config) if not k.startswith(RUNTIME_KEY + ".")]
         if defaults and diff:
-            was, now, default = flatten(jsonable(old)), flatten(jsonable(config)), flatten(jsonable(defaults))
-            diff = [k for k in diff if not (k not in was and k in default and now.get(k) == default[k])]
+            was, now = flatten(jsonable(old)), flatten(jsonable(config))
+            diff = [k for k in diff if not (k not in was and k in defaults and now.get(k) == defaults[k])]
         if diff:
             raise ValueError(
                 f"{run_dir}: cannot resume, the config differs from the run's config.json in: {', '.join(diff)}"

@@ -84,7 +84,7 @@ def run_curve(run_dir: str | os.PathLike[str], cfg: Any, *, progress: bool = Tru
     run_dir = Path(run_dir)
     if (run_dir / "config.json").is_file():
         try:
-            check_run_dir(run_dir, train.run_config(cfg), resume=True, defaults=train.run_config_defaults(cfg))
+            check_run_dir(run_dir, train.run_config(cfg), resume=True, defaults=train.ADDED_SETTINGS)
         except ValueError as exc:
             raise ValueError(
                 f"{exc} (a curve of other settings: write this one to another --out, or delete {run_dir})"

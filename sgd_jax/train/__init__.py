@@ -34,7 +34,7 @@ from sgd_jax.train.config import (
     preset_overrides,
 )
 from sgd_jax.train.episodes import policy_rollout, summarise_eval
-from sgd_jax.train.program import TrainFns, build, make_train, run_config, run_config_defaults, train, wrap_env
+from sgd_jax.train.program import ADDED_SETTINGS, TrainFns, build, make_train, run_config, train, wrap_env
 from sgd_jax.train.state import EpisodeEnds, EpisodeTotals, EvalResult, TrainState
 from sgd_jax.train.steps import (
     Static,
@@ -50,6 +50,7 @@ from sgd_jax.train.steps import (
 from sgd_jax.train.tasks import all_tasks, make_env, task_config_class
 
 __all__ = [
+    "ADDED_SETTINGS",
     "FAST_COMPILE",
     "PRESETS",
     "PRESET_SECTIONS",
@@ -78,7 +79,6 @@ __all__ = [
     "preset_overrides",
     "rollout",
     "run_config",
-    "run_config_defaults",
     "seeds_chunk",
     "seeds_init",
     "summarise_chunk",

@@ -244,19 +244,6 @@ def run_config(cfg: TrainConfig) -> dict:
 ADDED_SETTINGS = {"train.a2c.value_warmup_updates": 0}
 
 
-def run_config_defaults(cfg: TrainConfig) -> dict:
-    """`ADDED_SETTINGS` nested like `run_config` (what `loop.run`'s `config_defaults` takes)."""
-    del cfg
-    out: dict = {}
-    for key, value in ADDED_SETTINGS.items():
-        *parents, leaf = key.split(".")
-        node = out
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return out
-
-
 def train(
     cfg: TrainConfig, run_dir: str | Path, *, resume: bool = False, progress: bool = True, init_params: Any = None
 ) -> loop.RunResult:
@@ -267,7 +254,7 @@ def train(
         run_dir=run_dir,
         total_units=cfg.total_steps,
         config=run_config(cfg),
-        config_defaults=run_config_defaults(cfg),
+        config_defaults=ADDED_SETTINGS,
         resume=resume,
         seed=cfg.seed,
         checkpoint_every=cfg.checkpoint_every,
