@@ -20,7 +20,10 @@ inputs returning zeros of the same outputs (the host's launch, argument and resu
 `lax.scan` does not pay per update; `dispatch` is the floor of a scalar call). Beside them, the same setup's chunk
 (`updates_per_chunk` x (rollout + reward + update), `a2c_chunk` of `train_throughput.py`) and its rollouts alone:
 (chunk - rollouts) / chunk is the share of everything that is not acting (the reward, its diagnostics, the episode
-metrics and the update), `non_rollout_ms_per_update` the same per update. Parts overlap (`loss` contains `forward`
+metrics and the update), `non_rollout_ms_per_update` the same per update. Beside them, on the same card, the same
+rollouts on the chunk's seeds axis of 1 (`rollouts_on_seed_axis`: the chunk vmaps its program over the seeds) and
+the wrapped env alone under random actions for the same env steps (`raw_env`, `train_throughput.py`'s `raw`), so
+`chunk_vs_raw` is the loop's chunk against the env in one run. Parts overlap (`loss` contains `forward`
 and `advantages`, `grad` contains `loss`, `update` contains every part but `reward`): they say what dominates, not
 a sum. Compile events are counted per part (`_common.CompileLog`; each part is jitted afresh, so its first call
 compiles); `steady_compiles` sums the timed calls' backend compiles (0 is the claim).
@@ -49,7 +52,7 @@ import optax
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import CompileLog, device_tag, write_json  # noqa: E402
-from train_throughput import _rollout_chunk, _versions, a2c_config  # noqa: E402
+from train_throughput import _random_chunk, _rollout_chunk, _versions, a2c_config  # noqa: E402
 
 from sgd_jax import train  # noqa: E402
 from sgd_jax.agents import a2c  # noqa: E402
@@ -166,13 +169,31 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
     chunk = {"first_call_s": first, "compiles": {"first_call": first_compiles, "timed_calls": timed}}
     chunk.update(median_s=statistics.median(times), min_s=min(times), repeats=repeats)
     one = jax.tree.map(lambda x: x[0], state)
-    rollouts = jax.jit(functools.partial(_rollout_chunk, fns=fns, updates=fns.cfg.updates_per_chunk))
-    roll = time_part(rollouts, (one, jax.random.PRNGKey(3)), repeats)
-    per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / fns.cfg.updates_per_chunk
+    updates = fns.cfg.updates_per_chunk
+    rollouts = functools.partial(_rollout_chunk, fns=fns, updates=updates)
+    roll = time_part(jax.jit(rollouts), (one, jax.random.PRNGKey(3)), repeats)
+    # the same rollouts on the seeds axis of 1 the chunk runs them on (its vmap), and the wrapped env alone
+    seeds_roll = time_part(jax.jit(jax.vmap(rollouts, in_axes=(0, None))), (state, jax.random.PRNGKey(3)), repeats)
+    task = train.make_env(fns.cfg.task, fns.cfg.env)  # the action space; the env stepped is the run's wrapped one
+    raw = jax.jit(
+        functools.partial(
+            _random_chunk,
+            env=fns.static.env,
+            steps=updates * fns.cfg.a2c.unroll_length,
+            num_actions=getattr(task, "num_actions", None),
+            action_size=task.action_size,
+        )
+    )
+    raw_part = time_part(raw, ((one.env_state, jax.random.PRNGKey(4)),), repeats)
+    per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / updates
     return {
         "chunk": chunk,
         "rollouts": roll,
-        "updates_per_chunk": fns.cfg.updates_per_chunk,
+        "rollouts_on_seed_axis": seeds_roll,
+        "raw_env": raw_part,
+        "rollouts_vs_raw": raw_part["median_s"] / roll["median_s"],
+        "chunk_vs_raw": raw_part["median_s"] / chunk["median_s"],
+        "updates_per_chunk": updates,
         "non_rollout_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
         "non_rollout_ms_per_update": per_update_ms,
     }
@@ -212,7 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     steady = [result["parts"]["dispatch"]["compiles"]["timed_calls"]]
     steady += [span for n in parts for span in (result["parts"][n], result["parts"][n]["floor"])]
     steady = [span["compiles"]["timed_calls"] if "compiles" in span else span for span in steady]
-    steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in ("chunk", "rollouts")]
+    chunk_parts = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env")
+    steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in chunk_parts]
     result["steady_compiles"] = sum(span["backend_compiles"] for span in steady)
     c = result["chunk"]
     log(
@@ -220,6 +242,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{result['parts']['update']['ms']:.3f} ms; in the chunk, all but the rollouts "
         f"{c['non_rollout_ms_per_update']:.3f} ms an update ({100 * c['non_rollout_share_of_chunk']:.1f}% of the "
         f"chunk); steady compiles {result['steady_compiles']}"
+    )
+    log(
+        f"seconds a chunk's worth of env steps: raw env {c['raw_env']['median_s']:.4f}, rollouts "
+        f"{c['rollouts']['median_s']:.4f}, rollouts on the seed axis {c['rollouts_on_seed_axis']['median_s']:.4f}, "
+        f"chunk {c['chunk']['median_s']:.4f} (chunk / raw rate {c['chunk_vs_raw']:.3f})"
     )
     for name in parts:
         share = result["parts"][name]["share_of_update"]

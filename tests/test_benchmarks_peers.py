@@ -126,6 +126,10 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     assert result["parts"]["update"]["share_of_update"] in (1.0, None)  # None: no time left above the floor
     assert result["steady_compiles"] == 0 and result["chunk"]["chunk"]["compiles"]["first_call"]["backend_compiles"]
     assert result["chunk"]["updates_per_chunk"] == 2 and result["num_envs"] == 4 and result["device"]
+    c = result["chunk"]  # the env alone and the rollouts on the seed axis, timed beside the chunk on the same card
+    for name in ("rollouts_on_seed_axis", "raw_env"):
+        assert c[name]["repeats"] == 3 and c[name]["compiles"]["timed_calls"]["backend_compiles"] == 0
+    assert c["chunk_vs_raw"] == pytest.approx(c["raw_env"]["median_s"] / c["chunk"]["median_s"])
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
         update_profile.main([*argv[:2], "--repeats", "0", "--out", str(tmp_path / "bad.json")])
     assert not (tmp_path / "bad.json").exists()

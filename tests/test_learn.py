@@ -161,3 +161,25 @@ def test_the_no_task_defaults_flag_reaches_the_config(monkeypatch, capsys):
     assert seen[0].task_defaults and seen[0].rl_a2c["unroll_length"] == 20
     assert not seen[1].task_defaults and seen[1].rl_a2c == {}
     assert seen[2].a2c == {"learning_rate": 5e-4} and seen[2].rl_a2c["learning_rate"] == 5e-4
+
+
+@pytest.mark.jit
+def test_frame_stack_reaches_bc_and_every_rl_run(tmp_path, capsys):
+    """`--frame-stack 2`: BC clones stacks of the set's states, the RL runs step the stacked env from that policy,
+    and the sub-goal reward (trained on single states) reads the newest frame of the stack."""
+    set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
+    run = tmp_path / "run"
+    argv = [*TINY, "--seeds", "1", "--trajectories", str(set_dir), "--run-dir", str(run), "--compare", "a2c",
+            "--frame-stack", "2"]  # fmt: skip
+    assert learn_cli.main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["complete"]
+    bc_dir = Path(out["stages"]["bc"]["path"])
+    assert json.loads((bc_dir / "stage.json").read_text())["settings"]["train"] == {"frame_stack": 2}
+    assert json.loads((bc_dir / "config.json").read_text())["pretrain"]["policy"]["frame_stack"] == 2
+    for method in ("subgoal_svdd", "a2c"):
+        cfg = json.loads((run / f"rl-{method}" / "config.json").read_text())["train"]
+        assert cfg["frame_stack"] == 2 and cfg["init_policy"] == str(bc_dir)
+    # a rerun with another stack is another config, refused before anything is written
+    assert learn_cli.main([*argv[:-1], "3", "--resume"]) == 2
+    assert "frame_stack=2 vs 3" in capsys.readouterr().err

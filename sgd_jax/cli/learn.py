@@ -2,7 +2,7 @@
 
     python -m sgd_jax.learn --task ball_maze --env.obs_type state --trajectories sets/ball_maze_mpc --n-goals 4 \\
         --run-dir runs/learn-ball_maze [--compare a2c] [--preset default] [--budget STEPS] [--seeds N] [--resume] \\
-        [--a2c.learning-rate 3e-4 ...] [--no-task-defaults]
+        [--a2c.learning-rate 3e-4 ...] [--no-task-defaults] [--frame-stack K]
 
 Sub-goal discovery -> Deep SVDD -> behaviour cloning -> RL on the sparse + gated sub-goal reward
 (`--method subgoal_svdd`, eq:1classextreward), each stage a sub-directory of RUN/stages/ that a rerun reuses when
@@ -45,6 +45,7 @@ def build_parser(task: str | None) -> ArgumentParser:
     p.add_argument("--seeds", type=int, default=1, help="seeds per method (one vmapped program)")
     p.add_argument("--eval-episodes", type=int, default=64, help="evaluation episodes a seed (BC and final)")
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each RL run may train in this call")
+    p.add_argument("--frame-stack", type=int, default=1, help="frames the policy sees, newest last (BC and RL alike)")
     p.add_argument(
         "--no-task-defaults",
         action="store_true",
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         task=args.task, trajectories=args.trajectories, n_goals=args.n_goals, method=args.method,
         compare=tuple(args.compare), preset=args.preset, subgoal_preset=args.subgoal_preset, budget=args.budget,
         seeds=args.seeds, env=env, a2c=a2c, eval_episodes=args.eval_episodes, time_limit=args.time_limit,
-        task_defaults=not args.no_task_defaults,
+        task_defaults=not args.no_task_defaults, frame_stack=args.frame_stack,
     )  # fmt: skip
     out = learn(cfg, args.run_dir, resume=args.resume, progress=not args.quiet)
     print(json.dumps(out, indent=2))

@@ -54,7 +54,9 @@ class LearnConfig:
     ``{"unroll_length": 20, "gae_lambda": 1.0}``; not the observation normaliser's, which BC shares), over the
     task's measured defaults (`TASK_A2C`) unless task_defaults is False (then over the preset alone);
     eval_episodes: per seed, for BC's and the final
-    evaluations; time_limit: seconds each RL run may train in this call (0: no limit)."""
+    evaluations; time_limit: seconds each RL run may train in this call (0: no limit); frame_stack: frames the
+    policy sees, newest last (`TrainConfig.frame_stack`: BC clones stacks of the set's frames, every RL run steps
+    the stacked env, the rewards read the newest frame; 1: none)."""
 
     task: str
     trajectories: str
@@ -70,6 +72,7 @@ class LearnConfig:
     eval_episodes: int = 64
     time_limit: float = 0.0
     task_defaults: bool = True
+    frame_stack: int = 1
 
     @property
     def rl_a2c(self) -> dict[str, Any]:
@@ -87,7 +90,7 @@ class LearnConfig:
         unknown = [m for m in self.methods if m not in REWARDS]
         if unknown:
             raise InputError(f"unknown method(s) {unknown}: registered are {sorted(REWARDS)}")
-        for name in ("n_goals", "seeds", "eval_episodes"):
+        for name in ("n_goals", "seeds", "eval_episodes", "frame_stack"):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.budget is not None and self.budget < 1:
@@ -102,7 +105,9 @@ class LearnConfig:
         svdd = "subgoal_svdd" in self.methods
         out = {
             "subgoals": stages.subgoal_settings(self.subgoal_preset or self.preset, self.n_goals, svdd, self.env),
-            "bc": stages.bc_settings(self.task, self.preset, self.env, self.eval_episodes),
+            "bc": stages.bc_settings(
+                self.task, self.preset, self.env, self.eval_episodes, frame_stack=self.frame_stack
+            ),
             "value": stages.value_settings(self.task, self.preset, self.env),
         }
         needed = stages.needed_kinds(self.methods)
@@ -147,7 +152,8 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
 
     for method in cfg.methods:
         # a bad field: ValueError
-        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.rl_a2c))
+        run_cfg = train.make_config(cfg.task, method, cfg.preset, env=dict(cfg.env), a2c=dict(cfg.rl_a2c),
+                                    train={"frame_stack": cfg.frame_stack})  # fmt: skip
     env = train.make_env(cfg.task, run_cfg.env)
     try:
         check_set(tset, run_cfg, env, obs_spec(env))
@@ -189,7 +195,7 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
     return curves.rl_config(
         cfg.task, method, cfg.preset, env=dict(cfg.env), bc=st["bc"].path, model=st[kind].path if kind else None,
         seeds=cfg.seeds, total_steps=total, a2c=dict(cfg.rl_a2c), time_limit=cfg.time_limit,
-        eval_episodes=cfg.eval_episodes,
+        eval_episodes=cfg.eval_episodes, frame_stack=cfg.frame_stack,
     )  # fmt: skip
 
 

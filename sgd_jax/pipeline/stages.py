@@ -58,7 +58,7 @@ def _bc(tset: data.TrajectorySet, path: str, run: Path, s: Mapping[str, Any], re
     from sgd_jax.agents.bc import BCConfig
     from sgd_jax.train.pretrain import pretrain
 
-    sections = {k: dict(s[k]) for k in ("env", "network", "a2c") if s.get(k)}
+    sections = {k: dict(s[k]) for k in ("env", "network", "a2c", "train") if s.get(k)}
     return pretrain(
         s["task"],
         path,
@@ -128,12 +128,15 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
         env=dict(s.get("env", {})),
         network=dict(s.get("network", {})),
         a2c=dict(s.get("a2c", {})),
+        train=dict(s.get("train", {})),
     )
     out: dict[str, Any] = {
         "network": dataclasses.asdict(run.network),
         "a2c": dataclasses.asdict(run.a2c),
         "env": dict(run.env),
     }
+    if s.get("train"):  # a stage of train fields (BC's frame stack) resolves them; one without keeps its old key
+        out["train"] = {k: getattr(run, k) for k in sorted(s["train"])}
     if kind == "bc":
         from sgd_jax.agents.bc import BCConfig
 
@@ -146,7 +149,8 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
 
 
 #: kind -> builder `(set, its path, run dir, settings, resume, progress) -> summary`. Settings each kind reads:
-#: bc: task, preset, env, network, a2c, bc (BCConfig overrides), seed, eval_episodes; value: task, preset, env,
+#: bc: task, preset, env, network, a2c, train (TrainConfig fields: ``frame_stack``), bc (BCConfig overrides), seed,
+#: eval_episodes; value: task, preset, env,
 #: value (ValueConfig overrides), discount, seed; subgoals: preset, n_goals, subgoals (SubgoalConfig overrides),
 #: svdd (SVDDConfig overrides, or false: no u_psi), seed, obs ("pixels": learn from the frames rendered from the
 #: set's states, `sgd_jax.data.observations.for_set`; absent: "state") and env (the task options they are
@@ -167,9 +171,14 @@ def needed_kinds(methods) -> set[str]:
     return {"bc"} | {METHOD_STAGE[m] for m in methods if m in METHOD_STAGE}
 
 
-def bc_settings(task: str, preset: str, env: Mapping[str, Any], eval_episodes: int, seed: int = 0) -> dict:
-    """The ``bc`` stage's settings: the task, its env options, the preset, the seed and BC's evaluation episodes."""
-    return {"task": task, "preset": preset, "env": dict(env), "seed": seed, "eval_episodes": int(eval_episodes)}
+def bc_settings(
+    task: str, preset: str, env: Mapping[str, Any], eval_episodes: int, seed: int = 0, frame_stack: int = 1
+) -> dict:
+    """The ``bc`` stage's settings: the task, its env options, the preset, the seed and BC's evaluation episodes;
+    with ``frame_stack`` k > 1 the policy sees stacks of k frames (``train: {frame_stack: k}``; a policy of single
+    frames keeps the settings, and so the stage, it had before stacks existed)."""
+    out = {"task": task, "preset": preset, "env": dict(env), "seed": seed, "eval_episodes": int(eval_episodes)}
+    return {**out, "train": {"frame_stack": int(frame_stack)}} if frame_stack > 1 else out
 
 
 def value_settings(task: str, preset: str, env: Mapping[str, Any], seed: int = 0) -> dict:
