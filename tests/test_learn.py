@@ -16,7 +16,7 @@ TINY = ["--task", "point_mass", "--n-goals", "3", "--preset", "tiny", "--budget"
 
 
 @pytest.mark.jit
-def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
+def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys, monkeypatch):
     set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
     run = tmp_path / "run"
     argv = [*TINY, "--trajectories", str(set_dir), "--run-dir", str(run), "--compare", "a2c"]
@@ -35,7 +35,14 @@ def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys):
 
     assert learn_cli.main(argv) == 2  # an existing run without --resume
     assert "--resume" in capsys.readouterr().err
-    assert learn_cli.main([*argv, "--resume"]) == 0  # complete: every stage reused, no RL step
+    for method in out["methods"]:  # the final evaluation is kept with its run
+        kept = json.loads((run / f"rl-{method}" / "final_eval.json").read_text())
+        assert kept["episodes"] == 2 and kept["eval"] == out["methods"][method]["eval"]
+    from sgd_jax.train import evaluate
+
+    with monkeypatch.context() as m:
+        m.setattr(evaluate, "evaluate_state", lambda *a, **k: pytest.fail("a complete run was evaluated again"))
+        assert learn_cli.main([*argv, "--resume"]) == 0  # complete: every stage reused, no RL step, no evaluation
     again = json.loads(capsys.readouterr().out)
     assert not any(entry["ran"] for entry in again["methods"].values())
     assert again["methods"]["a2c"]["eval"] == out["methods"]["a2c"]["eval"]

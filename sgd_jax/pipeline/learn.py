@@ -26,7 +26,7 @@ from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
 from sgd_jax.pipeline import curves, stages
 
-__all__ = ["CONFIG_FILE", "TASK_A2C", "LearnConfig", "learn"]
+__all__ = ["CONFIG_FILE", "FINAL_EVAL_FILE", "TASK_A2C", "LearnConfig", "learn"]
 
 CONFIG_FILE = "learn.json"
 
@@ -199,11 +199,27 @@ def _rl_config(cfg: LearnConfig, method: str, st: dict[str, stages.StageResult])
     )  # fmt: skip
 
 
+#: A complete RL run's final evaluation, kept in its directory: a rerun of `learn` reads it back rather than
+#: evaluating the same checkpoint again (on pixels, 2 x 64 episodes of 2000 steps a method).
+FINAL_EVAL_FILE = "final_eval.json"
+
+
 def _final_eval(run: Path, episodes: int) -> dict:
     """The run's last policy over `episodes` fresh episodes a seed: its mode (deterministic) and, under
-    "sampled", its sampled actions (as A3C acts and as it trained; on ball_maze the two differ widely)."""
-    from sgd_jax.train.evaluate import evaluate_state, load_run
+    "sampled", its sampled actions (as A3C acts and as it trained; on ball_maze the two differ widely). Read back
+    from RUN/final_eval.json when that records the same checkpoint step and episode count."""
+    from sgd_jax.train.evaluate import evaluate_state, load_run, open_training_run
 
+    record = run / FINAL_EVAL_FILE
+    if record.is_file():
+        kept = read_json(record, "final evaluation")
+        _, checkpointer = open_training_run(run, user="learn")
+        try:
+            latest = checkpointer.latest_step()
+        finally:
+            checkpointer.close()
+        if kept.get("episodes") == episodes and kept.get("eval", {}).get("step") == latest:
+            return kept["eval"]
     _, fns, state, step = load_run(run, user="learn")
     keys = ("success_rate", "episode_length", "discounted_return")
     out: dict[str, Any] = {"step": step}
@@ -211,6 +227,7 @@ def _final_eval(run: Path, episodes: int) -> dict:
         res = evaluate_state(fns, state, episodes, deterministic=deterministic)
         part = {**{k: res[k] for k in keys}, "per_seed": [{k: s[k] for k in keys} for s in res["per_seed"]]}
         out.update(part if deterministic else {"sampled": part})
+    atomic_write_text(record, json.dumps(jsonable({"episodes": episodes, "eval": out}), indent=2) + "\n")
     return out
 
 
