@@ -56,12 +56,17 @@ def budgets(args: argparse.Namespace) -> dict[str, int]:
     return figures.budgets(args, {task: spec["budget"] for task, spec in TASKS.items()})
 
 
+def task_env(args: argparse.Namespace, task: str) -> dict:
+    """The task's env options (on the pixel env with ``--pixels``, `figures.task_env`)."""
+    return figures.task_env(args, task, TASKS[task]["env"])
+
+
 def stage_settings(args: argparse.Namespace, task: str) -> dict[str, dict]:
-    spec = TASKS[task]
+    env = task_env(args, task)
     return {
-        "bc": figures.bc_settings(args, task, spec["env"]),
-        "value": figures.value_settings(args, task, spec["env"]),
-        "subgoals": figures.subgoal_settings(args, spec["n_goals"], svdd=False),
+        "bc": figures.bc_settings(args, task, env),
+        "value": figures.value_settings(args, task, env),
+        "subgoals": figures.subgoal_settings(args, TASKS[task]["n_goals"], svdd=False, env=env),
     }
 
 
@@ -74,7 +79,7 @@ def task_stages(args: argparse.Namespace, task: str, set_dir: Path) -> dict[str,
 def curve_config(args: argparse.Namespace, task: str, method: str, budget: int, st: dict) -> train.TrainConfig:
     kind = stages.METHOD_STAGE.get(method)
     model = st[kind].path if kind else None
-    return figures.curve_config(args, task, method, budget, TASKS[task]["env"], st["bc"].path, model)
+    return figures.curve_config(args, task, method, budget, task_env(args, task), st["bc"].path, model)
 
 
 def wanted(args: argparse.Namespace, task: str, method: str) -> bool:
@@ -94,14 +99,14 @@ def run_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) ->
 def summarise_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) -> dict:
     tset = data.load(set_dir)
     summary = figures.set_summary(set_dir, tset)
-    discount = train.make_config(task, "a2c", args.preset, env=TASKS[task]["env"], a2c=figures.a2c_fields(args))
+    discount = train.make_config(task, "a2c", args.preset, env=task_env(args, task), a2c=figures.a2c_fields(args))
     discount = discount.a2c.discount
     out = {
         "set": summary,
         "expert": curves.expert_line(tset, discount),
         "bc": figures.bc_eval(args, stage_settings(args, task)["bc"], summary["fingerprint"]),  # every curve's start
         "budget_env_steps_per_seed": budget,
-        "env": TASKS[task]["env"],
+        "env": task_env(args, task),
         "methods": {},
     }
     for method in args.methods:

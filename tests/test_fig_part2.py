@@ -135,3 +135,36 @@ def test_a2c_fields_reach_every_curve_config():
     a = cfg.a2c
     assert (a.unroll_length, a.gae_lambda, a.normalize_advantages, a.num_envs) == (20, 1.0, True, 8)  # num_envs: tiny
     assert cfg.total_steps == 800 and cfg.init_policy == "bc"
+
+
+def test_pixels_puts_ball_maze_on_frames_in_every_stage_and_curve():
+    """`--pixels`: ball_maze's stages learn from rendered frames, its BC and curves see a stack of
+    `--frame-stack` frames on the pixel env; a task that cannot render stays on its states, and without the flag
+    every setting is the one it was (so stages and curves built before the flag keep their keys)."""
+    from sgd_jax.pipeline import figures, stages
+
+    fig_oncl = load_experiment("fig_oncl")
+    fb = load_experiment("fig_baselines")
+    pix = fb.parse(["--out", "o", "--preset", "tiny", "--pixels", "--frame-stack", "3"])
+    plain = fb.parse(["--out", "o", "--preset", "tiny"])
+    st = fb.stage_settings(pix, "ball_maze")
+    assert st["bc"]["env"]["obs_type"] == "pixels" and st["bc"]["train"] == {"frame_stack": 3}
+    assert st["value"]["env"]["obs_type"] == "pixels"
+    assert st["subgoals"]["obs"] == "pixels" and st["subgoals"]["env"]["obs_type"] == "pixels"
+    built = {"bc": stages.StageResult(Path("bc"), {}, False), "subgoals": stages.StageResult(Path("m"), {}, False)}
+    cfg = fb.curve_config(pix, "ball_maze", "subgoal", 400, built)
+    assert cfg.env["obs_type"] == "pixels" and cfg.frame_stack == 3 and cfg.reward["model_dir"] == "m"
+    assert fb.stage_settings(pix, "ant_target") == fb.stage_settings(plain, "ant_target")  # no frames to render
+    before = fb.stage_settings(plain, "ball_maze")
+    assert (
+        before["bc"]["env"] == {"obs_type": "state"} and "train" not in before["bc"] and "obs" not in before["subgoals"]
+    )
+    assert (
+        fb.curve_config(plain, "ball_maze", "a2c", 400, {"bc": stages.StageResult(Path("bc"), {}, False)}).frame_stack
+        == 1
+    )
+    # the part-2 runners' panels alike
+    args = figures.parse(fig_oncl.FIGURE, ["--out", "o", "--preset", "tiny", "--pixels"])
+    env = figures.task_env(args, "ball_maze", fig_oncl.FIGURE.env["ball_maze"])
+    assert env["obs_type"] == "pixels" and figures.frame_stack(args, env) == 4
+    assert figures.frame_stack(args, figures.task_env(args, "ant_target", {})) == 1

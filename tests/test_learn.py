@@ -190,3 +190,17 @@ def test_frame_stack_reaches_bc_and_every_rl_run(tmp_path, capsys):
     # a rerun with another stack is another config, refused before anything is written
     assert learn_cli.main([*argv[:-1], "3", "--resume"]) == 2
     assert "frame_stack=2 vs 3" in capsys.readouterr().err
+
+
+def test_the_sub_goal_stage_sees_what_the_presets_env_shows():
+    """ball_maze at the paper preset is a pixel env even without `--env.obs_type`: its sub-goal model learns from the
+    frames (the same stage as with the flag), so the reward never meets a state model on a pixel env."""
+    from sgd_jax.pipeline.learn import LearnConfig
+
+    implicit = LearnConfig("ball_maze", "set", 4, preset="paper")
+    explicit = LearnConfig("ball_maze", "set", 4, preset="paper", env={"obs_type": "pixels"})
+    assert implicit.obs_type == "pixels" and implicit.stage_settings()["subgoals"]["obs"] == "pixels"
+    assert implicit.stage_settings()["subgoals"] == explicit.stage_settings()["subgoals"]
+    on_states = LearnConfig("ball_maze", "set", 4, preset="paper", env={"obs_type": "state"})
+    assert on_states.obs_type == "state" and "obs" not in on_states.stage_settings()["subgoals"]
+    assert "obs" not in LearnConfig("ball_maze", "set", 4).stage_settings()["subgoals"]  # the default preset: states

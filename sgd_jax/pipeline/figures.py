@@ -36,6 +36,7 @@ from sgd_jax.pipeline import curves, stages
 __all__ = [
     "Curve",
     "add_common_args",
+    "frame_stack",
     "bc_eval",
     "bc_settings",
     "budgets",
@@ -49,6 +50,7 @@ __all__ = [
     "set_summary",
     "subgoal_settings",
     "summarise_curve",
+    "task_env",
     "write_figure",
 ]
 
@@ -72,6 +74,13 @@ def add_run_args(p: argparse.ArgumentParser, set_help: str = "another set for a 
     p.add_argument("--eval-every", type=int, default=2, help="chunks between evaluations")
     p.add_argument("--eval-episodes", type=int, default=64, help="deterministic episodes a seed per evaluation")
     p.add_argument("--time-limit", type=float, default=0.0, help="seconds each curve may train in this call")
+    p.add_argument(
+        "--pixels",
+        action="store_true",
+        help="a task that renders frames from its states (ball_maze) "
+        "learns and acts on them: sub-goals, u_psi, V_hat and BC on the frames, RL on the pixel env",
+    )
+    p.add_argument("--frame-stack", type=int, default=4, help="with --pixels, the frames the policy sees")
     p.add_argument("--a2c", action="append", default=[], metavar="FIELD=VALUE",
                    help="an A2C field of every curve over the preset's (e.g. unroll_length=20 gae_lambda=1.0 as two "
                    "flags); not the observation normaliser's, which the BC stage shares")  # fmt: skip
@@ -149,9 +158,22 @@ def check_sets(set_dirs: Mapping[str, Path], needed) -> None:
             raise SystemExit(f"error: {key}'s trajectory set {set_dirs[key]} does not exist (see the README's sets)")
 
 
+def task_env(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
+    """A panel's env options: `env` (the figure's for `task`), on the pixel env with ``--pixels`` where the task can
+    render its frames from the set's states (`sgd_jax.data.observations.RENDERERS`)."""
+    from sgd_jax.data.observations import RENDERERS
+
+    return {**env, "obs_type": "pixels"} if getattr(args, "pixels", False) and task in RENDERERS else dict(env)
+
+
+def frame_stack(args: argparse.Namespace, env: Mapping[str, Any]) -> int:
+    """The policy's frame stack: ``--frame-stack`` on a pixel env, 1 (none) on states."""
+    return int(getattr(args, "frame_stack", 1)) if env.get("obs_type") == "pixels" else 1
+
+
 def bc_settings(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
-    """:func:`stages.bc_settings` with the figure's preset and evaluation episodes."""
-    return stages.bc_settings(task, args.preset, env, args.eval_episodes)
+    """:func:`stages.bc_settings` with the figure's preset, evaluation episodes and (pixels) frame stack."""
+    return stages.bc_settings(task, args.preset, env, args.eval_episodes, frame_stack=frame_stack(args, env))
 
 
 def value_settings(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
@@ -189,7 +211,7 @@ def curve_config(
     return curves.rl_config(
         task, method, args.preset, env=dict(env), bc=bc, model=model, seeds=args.seeds,
         total_steps=budget * args.seeds, a2c=a2c_fields(args), eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes, time_limit=args.time_limit,
+        eval_episodes=args.eval_episodes, time_limit=args.time_limit, frame_stack=frame_stack(args, env),
     )  # fmt: skip
 
 
@@ -363,7 +385,7 @@ def parse(fig: Figure, argv: list[str] | None) -> argparse.Namespace:
 
 
 def _panel_stages(fig: Figure, args, task: str, name: str, c: Curve) -> dict[str, tuple[str, dict]]:
-    env = fig.env[task]
+    env = task_env(args, task, fig.env[task])
     out = {"bc": ("bc", bc_settings(args, task, env))}
     kind = stages.METHOD_STAGE.get(c.method)
     if kind == "subgoals":
@@ -414,7 +436,8 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
                     print(f"[{task}/{name}] not trained: --kinds left out a stage it needs", flush=True)
                     continue
                 model = st["model"].path if "model" in st else None
-                cfg = curve_config(args, task, c.method, budget[task], fig.env[task], st["bc"].path, model)
+                env = task_env(args, task, fig.env[task])
+                cfg = curve_config(args, task, c.method, budget[task], env, st["bc"].path, model)
                 run_curve(out / "curves" / f"{task}-{name}", f"{task}/{name}", cfg)
     if args.stages_only or args.only:  # with --only, other processes may still train: `--plot-only` writes it
         return 0
@@ -429,18 +452,19 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
 
 
 def _summarise_panel(fig: Figure, args, task: str, budget: int, set_dirs, tsets) -> dict:
-    discount = train.make_config(task, "a2c", args.preset, env=dict(fig.env[task]), a2c=a2c_fields(args)).a2c.discount
+    env = task_env(args, task, fig.env[task])
+    discount = train.make_config(task, "a2c", args.preset, env=env, a2c=a2c_fields(args)).a2c.discount
     keys = sorted({c.set for c in fig.panels[task].values()} | set(fig.experts.get(task, {}).values()))
     res: dict[str, Any] = {
         "sets": {k: set_summary(set_dirs[k], tsets[k]) for k in keys if k in tsets},
         "experts": {k: curves.expert_line(tsets[k], discount) for k in keys if k in tsets},
         "bc": {},
         "budget_env_steps_per_seed": budget,
-        "env": dict(fig.env[task]),
+        "env": env,
         "curves": {},
     }
     for key in res["sets"]:
-        res["bc"][key] = bc_eval(args, bc_settings(args, task, fig.env[task]), res["sets"][key]["fingerprint"])
+        res["bc"][key] = bc_eval(args, bc_settings(args, task, env), res["sets"][key]["fingerprint"])
     for name, c in fig.panels[task].items():
         run = Path(args.out) / "curves" / f"{task}-{name}"
         entry = {"method": c.method, "set": c.set, "n_goals": c.n_goals, "svdd_stage": c.svdd, "label": c.label,

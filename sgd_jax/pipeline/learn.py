@@ -75,9 +75,17 @@ class LearnConfig:
     frame_stack: int = 1
 
     @property
+    def obs_type(self) -> str:
+        """What the env shows: the `env` option given, else the preset's (ball_maze at the paper preset: pixels)."""
+        from sgd_jax.train.config import preset_overrides
+
+        env = {**preset_overrides(self.preset, self.task)["env"], **self.env}
+        return str(env.get("obs_type", "state"))
+
+    @property
     def rl_a2c(self) -> dict[str, Any]:
         """The A2C fields every RL run gets over the preset: the task's measured defaults, then `a2c`."""
-        key = (self.task, self.preset, str(self.env.get("obs_type", "state")))
+        key = (self.task, self.preset, self.obs_type)
         return {**(TASK_A2C.get(key, {}) if self.task_defaults else {}), **self.a2c}
 
     @property
@@ -104,7 +112,10 @@ class LearnConfig:
     def stage_settings(self) -> dict[str, dict]:
         svdd = "subgoal_svdd" in self.methods
         out = {
-            "subgoals": stages.subgoal_settings(self.subgoal_preset or self.preset, self.n_goals, svdd, self.env),
+            # the sub-goal model sees what the policy's env shows (frames where the preset gives pixels)
+            "subgoals": stages.subgoal_settings(
+                self.subgoal_preset or self.preset, self.n_goals, svdd, {**self.env, "obs_type": self.obs_type}
+            ),
             "bc": stages.bc_settings(
                 self.task, self.preset, self.env, self.eval_episodes, frame_stack=self.frame_stack
             ),
