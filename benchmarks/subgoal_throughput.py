@@ -13,6 +13,11 @@ Cases:
 ``pixels``
     84x84x3 frames (:func:`sgd_jax.data.synthetic.pixel_like`: 40 trajectories of 100-200 frames, n_g = 4) through the
     conv net, a shorter schedule (no time goal; the per-iteration time is reported and extrapolated to 100k).
+``pixel_set``
+    A real ball_maze set (``--set``, default ``sets/ball_maze_mpc``: the paper-size MPC set), its states rendered to
+    the pixel env's 84x84x3 frames on the device batch by batch (``python -m sgd_jax.subgoals --obs pixels``'s
+    path, :func:`sgd_jax.data.observations.for_set`), n_g = 4, the paper preset with ``epsilon = 0``: all 100k
+    iterations and 23 relabellings over every frame of the set, measured, not extrapolated.
 
 Two ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / ``chunk`` / ``on_chunk`` /
 ``should_stop`` directly (what the device does, no disk), ``loop`` runs :func:`sgd_jax.loop.run` in a temporary run
@@ -25,6 +30,7 @@ and prints a summary to stderr::
     python benchmarks/subgoal_throughput.py                                   # state + pixels, compute mode
     python benchmarks/subgoal_throughput.py --case state --mode compute loop  # both modes
     python benchmarks/subgoal_throughput.py --small                           # a CPU-sized smoke run
+    python benchmarks/subgoal_throughput.py --case pixel_set                  # the 400 MPC trajectories' frames
 """
 
 from __future__ import annotations
@@ -116,6 +122,8 @@ def summarise(
         "n_goals": cfg.n_goals,
         "total_s": out["total_s"],
     }
+    if data.obs_fn is not None:  # the inputs are frames rendered from the stored states
+        row["rendered"] = data.obs_fn.describe()
     if mode == "compute":
         chunks, relabels = out["chunks_s"], out["relabels_s"]
         steady = statistics.median(chunks[1:]) if len(chunks) > 1 else chunks[0]
@@ -162,6 +170,19 @@ def make_case(args: argparse.Namespace, case: str) -> tuple[subgoals.SubgoalConf
             sched = {name: max(1, getattr(cfg, name) * 10 // args.batch_size) for name in names}
             chunk = math.gcd(*sched.values())
             cfg = dataclasses.replace(cfg, **sched, iterations_per_chunk=chunk if args.chunk % chunk else args.chunk)
+    elif case == "pixel_set":
+        from sgd_jax import data as sets
+        from sgd_jax.data import observations
+
+        tset = sets.load(args.set, require=("obs",))
+        if args.small:  # a CPU: the first 8 trajectories, a 120-iteration schedule of batches of 4
+            tset = tset.subset(np.arange(min(8, tset.num_trajectories)))
+            sched = {"first_relabel": 40, "relabel_every": 40, "final_iterations": 40, "max_rounds": 2,
+                     "iterations_per_chunk": 40, "batch_size": 4, "eval_batch": 4}  # fmt: skip
+        else:
+            sched = {}
+        cfg = subgoals.SubgoalConfig.preset("paper", n_goals=4, epsilon=0.0, scan_unroll=args.unroll, **sched)
+        return cfg, subgoals.prepare_data(tset, cfg, observations.for_set(tset, "pixels"))
     else:
         n, lo, hi, it = (10, 20, 30, 20) if args.small else (40, 100, 200, 500)
         tset = synthetic.pixel_like(n, min_length=lo, max_length=hi, n_regions=4, seed=args.seed)
@@ -182,7 +203,8 @@ def make_case(args: argparse.Namespace, case: str) -> tuple[subgoals.SubgoalConf
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--case", nargs="+", choices=("state", "pixels"), default=["state", "pixels"])
+    p.add_argument("--case", nargs="+", choices=("state", "pixels", "pixel_set"), default=["state", "pixels"])
+    p.add_argument("--set", default="sets/ball_maze_mpc", help="pixel_set case: the ball_maze set it learns from")
     p.add_argument("--mode", nargs="+", choices=("compute", "loop"), default=["compute"])
     p.add_argument("--n", type=int, default=400, help="state case: trajectories")
     p.add_argument("--min-len", type=int, default=200, help="state case: shortest trajectory")
