@@ -17,7 +17,8 @@ Cases:
     A real ball_maze set (``--set``, default ``sets/ball_maze_mpc``: the paper-size MPC set), its states rendered to
     the pixel env's 84x84x3 frames on the device batch by batch (``python -m sgd_jax.subgoals --obs pixels``'s
     path, :func:`sgd_jax.data.observations.for_set`), n_g = 4, the paper preset with ``epsilon = 0``: all 100k
-    iterations and 23 relabellings over every frame of the set, measured, not extrapolated.
+    iterations and 23 relabellings over every frame of the set, measured, not extrapolated (the preset's batch and
+    chunk: ``--batch-size`` and ``--chunk`` are the state case's). Its JSON is ``..._<backend>_pixel_set.json``.
 
 Two ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / ``chunk`` / ``on_chunk`` /
 ``should_stop`` directly (what the device does, no disk), ``loop`` runs :func:`sgd_jax.loop.run` in a temporary run
@@ -218,7 +219,11 @@ def main() -> None:
     )
     p.add_argument("--chunk", type=int, default=4000, help="state case: iterations per chunk (divides 4000)")
     p.add_argument("--unroll", type=int, default=1, help="the chunk scan's unroll")
-    p.add_argument("--small", action="store_true", help="CPU-sized: 40 short trajectories, a 4.6k-iteration schedule")
+    p.add_argument(
+        "--small",
+        action="store_true",
+        help="CPU-sized: state 40 short trajectories and a 4.6k-iteration schedule; pixel_set 8 trajectories, 120",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--out", default=None, help="JSON path (default benchmarks/results/subgoal_throughput_<backend>[_small].json)"
@@ -247,7 +252,8 @@ def main() -> None:
         "authors_s_per_iteration": AUTHORS_S_PER_ITERATION,
         "rows": rows,
     }
-    default = f"subgoal_throughput_{backend}{'_small' if args.small else ''}.json"
+    cases = "_pixel_set" if "pixel_set" in args.case else ""  # its own file: the synthetic cases' stay as they are
+    default = f"subgoal_throughput_{backend}{cases}{'_small' if args.small else ''}.json"
     path = Path(args.out) if args.out else Path(__file__).resolve().parent / "results" / default
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")

@@ -93,7 +93,7 @@ def run_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) ->
     for method in args.methods:
         if wanted(args, task, method):
             cfg = curve_config(args, task, method, budget, st)
-            figures.run_curve(Path(args.out) / "curves" / f"{task}-{method}", f"{task}/{method}", cfg)
+            figures.run_curve(figures.curve_dir(args, task, method), f"{task}/{method}", cfg)
 
 
 def summarise_task(args: argparse.Namespace, task: str, set_dir: Path, budget: int) -> dict:
@@ -110,7 +110,7 @@ def summarise_task(args: argparse.Namespace, task: str, set_dir: Path, budget: i
         "methods": {},
     }
     for method in args.methods:
-        out["methods"][method] = figures.summarise_curve(Path(args.out) / "curves" / f"{task}-{method}", budget)
+        out["methods"][method] = figures.summarise_curve(figures.curve_dir(args, task, method), budget)
     return out
 
 
@@ -131,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parse(argv)
     figures.a2c_fields(args)  # a bad --a2c: an error before anything is written
+    figures.check_frame_stack(args)
     if args.list_curves:
         print("\n".join(f"{task}/{method}" for task in args.tasks for method in args.methods))
         return 0

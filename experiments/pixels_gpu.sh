@@ -25,37 +25,46 @@ SET=${PIX_SET:-sets/ball_maze_mpc}; PRESET=${PIX_PRESET:-paper}; SGP=${PIX_SUBGO
 ENVS=${PIX_ENVS:-2048}; STACK=${PIX_STACK:-4}; BUDGET=${PIX_BUDGET:-10000000}; SEEDS=${PIX_SEEDS:-1}
 METHODS=${PIX_METHODS:-subgoal a2c value_reward aggrevated}; TSTEPS=${PIX_THROUGHPUT_STEPS:-4000000}
 EPISODES=${PIX_EVAL_EPISODES:-64}; OBS=${PIX_OBS:-pixels}
-mkdir -p $O/logs
+mkdir -p "$O/logs"
 lap() { echo "[$1] at $(( $(date +%s) - t0 )) s"; }
 left() { echo $(( END - $(date +%s) )); }
-if [ ! -f $SET/meta.json ]; then
-  $PY -m sgd_jax.experts mpc --preset paper --out $SET > $O/logs/set.log 2>&1 || { echo "error: recording $SET failed: $O/logs/set.log" >&2; exit 1; }
+# bounded MARGIN CMD...: CMD under what the job has left less MARGIN seconds (TERM, then KILL 20 s later); skipped
+# (rc 124) when nothing is left, since `timeout 0` would mean no limit at all
+bounded() { local t=$(( $(left) - $1 )); shift; [ $t -ge 1 ] || return 124; timeout -k 20 $t "$@"; }
+if [ ! -f "$SET/meta.json" ]; then
+  bounded 60 $PY -m sgd_jax.experts mpc --preset paper --out "$SET" > "$O/logs/set.log" 2>&1 \
+    || { echo "error: recording $SET failed or ran out of time: $O/logs/set.log" >&2; exit 1; }
 fi
 lap set
-if [ ! -f $O/throughput.json ]; then
-  timeout $(( $(left) - 30 )) $PY benchmarks/train_throughput.py --task ball_maze --frame-stack $STACK \
-    --obs $OBS --num-envs $ENVS --unroll 20 --steps $TSTEPS --contenders raw,a2c_loop --out $O/throughput.json \
-    > $O/logs/throughput.log 2>&1 || echo "throughput: stopped or failed (rc $?): $O/logs/throughput.log" >&2
+if [ ! -f "$O/throughput.json" ]; then
+  bounded 60 $PY benchmarks/train_throughput.py --task ball_maze --frame-stack $STACK --obs $OBS --num-envs $ENVS \
+    --unroll 20 --steps $TSTEPS --contenders raw,a2c_loop --out "$O/throughput.json" > "$O/logs/throughput.log" 2>&1 \
+    || echo "throughput: stopped or failed (rc $?): $O/logs/throughput.log" >&2
 fi
 lap throughput
-if [ ! -f $O/vis/fig_visualization.json ]; then
-  timeout $(( $(left) - 30 )) $PY experiments/fig_visualization.py --out $O/vis --tasks ball_maze --set ball_maze=$SET \
-    --subgoal-preset $SGP --obs state > $O/logs/vis.log 2>&1 || echo "vis: stopped or failed (rc $?): $O/logs/vis.log" >&2
+if [ ! -f "$O/vis/fig_visualization.json" ]; then
+  bounded 60 $PY experiments/fig_visualization.py --out "$O/vis" --tasks ball_maze --set "ball_maze=$SET" \
+    --subgoal-preset $SGP --obs state > "$O/logs/vis.log" 2>&1 || echo "vis: stopped or failed (rc $?): $O/logs/vis.log" >&2
 fi
 lap vis
 # the RL runs still to train share what is left (the stages come first on a first call: half of it for them)
 n=$(( $(echo $METHODS | wc -w) + 1 )); done_runs=0
 for m in subgoal_svdd $METHODS; do
-  [ -f $O/learn/rl-$m/metrics.jsonl ] && $PY -c "import sys;from sgd_jax.pipeline.curves import is_complete;sys.exit(0 if is_complete('$O/learn/rl-$m', $BUDGET * $SEEDS) else 1)" 2>/dev/null && done_runs=$(( done_runs + 1 ))
+  [ -f "$O/learn/rl-$m/metrics.jsonl" ] && $PY -c "import sys;from sgd_jax.pipeline.curves import is_complete;sys.exit(0 if is_complete('$O/learn/rl-$m', $BUDGET * $SEEDS) else 1)" 2>/dev/null && done_runs=$(( done_runs + 1 ))
 done
 todo=$(( n - done_runs )); [ $todo -lt 1 ] && todo=1
-budget_s=$(( $(left) - 60 )); [ -f $O/learn/summary.json ] || [ -d $O/learn/rl-subgoal_svdd ] || budget_s=$(( budget_s / 2 ))
-PER=${PIX_RL_SECONDS:-$(( budget_s / todo ))}; [ $PER -lt 1 ] && PER=1
-RESUME=""; [ -f $O/learn/learn.json ] && RESUME=--resume
-timeout $(( $(left) - 10 )) $PY -m sgd_jax.learn --task ball_maze --env.obs_type $OBS --frame-stack $STACK \
-  --trajectories $SET --n-goals 4 --preset $PRESET --subgoal-preset $SGP --method subgoal_svdd --compare $METHODS \
+# each run's share keeps 60 s aside for its compile and final evaluation
+budget_s=$(( $(left) - 60 )); [ -f "$O/learn/summary.json" ] || [ -d "$O/learn/rl-subgoal_svdd" ] || budget_s=$(( budget_s / 2 ))
+PER=${PIX_RL_SECONDS:-$(( budget_s / todo - 60 ))}; [ $PER -lt 1 ] && PER=1
+RESUME=""; [ -f "$O/learn/learn.json" ] && RESUME=--resume
+bounded 30 $PY -m sgd_jax.learn --task ball_maze --env.obs_type $OBS --frame-stack $STACK \
+  --trajectories "$SET" --n-goals 4 --preset $PRESET --subgoal-preset $SGP --method subgoal_svdd --compare $METHODS \
   --budget $BUDGET --seeds $SEEDS --eval-episodes $EPISODES --a2c.num-envs $ENVS --a2c.unroll-length 20 \
-  --a2c.value-warmup-updates 100 --time-limit $PER --run-dir $O/learn $RESUME ${PIX_FLAGS:-} \
-  > $O/logs/learn.log 2>&1 || echo "learn: stopped or failed (rc $?): $O/logs/learn.log" >&2
+  --a2c.value-warmup-updates 100 --time-limit $PER --run-dir "$O/learn" $RESUME ${PIX_FLAGS:-} \
+  > "$O/logs/learn.log" 2>&1
+rc=$?
+[ $rc = 0 ] || echo "learn: stopped or failed (rc $rc; 124: out of time, rerun to continue): $O/logs/learn.log" >&2
 lap learn
-grep -h "stage .* built\|stage .* reused\|success rate\|stopped at\|rror" $O/logs/learn.log
+grep -h "stage .* built\|stage .* reused\|success rate\|stopped at\|rror" "$O/logs/learn.log"
+# 0: every method trained to its budget and evaluated (OUT/learn/summary.json); otherwise learn's status
+exit $rc

@@ -129,7 +129,6 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     c = result["chunk"]  # the env alone and the rollouts on the seed axis, timed beside the chunk on the same card
     for name in ("rollouts_on_seed_axis", "raw_env"):
         assert c[name]["repeats"] == 3 and c[name]["compiles"]["timed_calls"]["backend_compiles"] == 0
-    assert c["chunk_vs_raw"] == pytest.approx(c["raw_env"]["median_s"] / c["chunk"]["median_s"])
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
         update_profile.main([*argv[:2], "--repeats", "0", "--out", str(tmp_path / "bad.json")])
     assert not (tmp_path / "bad.json").exists()

@@ -168,3 +168,9 @@ def test_pixels_puts_ball_maze_on_frames_in_every_stage_and_curve():
     env = figures.task_env(args, "ball_maze", fig_oncl.FIGURE.env["ball_maze"])
     assert env["obs_type"] == "pixels" and figures.frame_stack(args, env) == 4
     assert figures.frame_stack(args, figures.task_env(args, "ant_target", {})) == 1
+    # a pixel curve never shares a directory with the state curve of the same name
+    assert figures.curve_dir(args, "ball_maze", "subgoal").name == "ball_maze-subgoal-pixels"
+    assert figures.curve_dir(args, "ant_target", "subgoal").name == "ant_target-subgoal"
+    assert figures.curve_dir(plain, "ball_maze", "a2c").name == "ball_maze-a2c"
+    with pytest.raises(SystemExit, match="--frame-stack must be >= 1"):
+        fb.main(["--out", "o", "--pixels", "--frame-stack", "0"])

@@ -40,6 +40,8 @@ __all__ = [
     "bc_eval",
     "bc_settings",
     "budgets",
+    "check_frame_stack",
+    "curve_dir",
     "curve_config",
     "ensure_stages",
     "final_distribution",
@@ -169,6 +171,21 @@ def task_env(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dic
 def frame_stack(args: argparse.Namespace, env: Mapping[str, Any]) -> int:
     """The policy's frame stack: ``--frame-stack`` on a pixel env, 1 (none) on states."""
     return int(getattr(args, "frame_stack", 1)) if env.get("obs_type") == "pixels" else 1
+
+
+def curve_dir(args: argparse.Namespace, task: str, name: str) -> Path:
+    """Where a curve trains: OUT/curves/TASK-NAME, with ``-pixels`` for a task ``--pixels`` puts on frames (a state
+    curve and a pixel curve of one OUT never share a directory, nor are read as each other)."""
+    from sgd_jax.data.observations import RENDERERS
+
+    pixels = getattr(args, "pixels", False) and task in RENDERERS
+    return Path(args.out) / "curves" / f"{task}-{name}{'-pixels' if pixels else ''}"
+
+
+def check_frame_stack(args: argparse.Namespace) -> None:
+    """``--frame-stack`` must be a positive count (checked before any stage is built)."""
+    if int(getattr(args, "frame_stack", 1)) < 1:
+        raise SystemExit(f"error: --frame-stack must be >= 1, got {args.frame_stack}")
 
 
 def bc_settings(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
@@ -403,6 +420,7 @@ def _check(fig: Figure, args) -> None:
         raise SystemExit(f"error: --only {bad}: expected TASK/CURVE, one of {names}")
     if args.seeds <= 0:
         raise SystemExit(f"error: --seeds must be positive, got {args.seeds}")
+    check_frame_stack(args)
     a2c_fields(args)
 
 
@@ -438,7 +456,7 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
                 model = st["model"].path if "model" in st else None
                 env = task_env(args, task, fig.env[task])
                 cfg = curve_config(args, task, c.method, budget[task], env, st["bc"].path, model)
-                run_curve(out / "curves" / f"{task}-{name}", f"{task}/{name}", cfg)
+                run_curve(curve_dir(args, task, name), f"{task}/{name}", cfg)
     if args.stages_only or args.only:  # with --only, other processes may still train: `--plot-only` writes it
         return 0
     settings = {
@@ -466,7 +484,7 @@ def _summarise_panel(fig: Figure, args, task: str, budget: int, set_dirs, tsets)
     for key in res["sets"]:
         res["bc"][key] = bc_eval(args, bc_settings(args, task, env), res["sets"][key]["fingerprint"])
     for name, c in fig.panels[task].items():
-        run = Path(args.out) / "curves" / f"{task}-{name}"
+        run = curve_dir(args, task, name)
         entry = {"method": c.method, "set": c.set, "n_goals": c.n_goals, "svdd_stage": c.svdd, "label": c.label,
                  **summarise_curve(run, budget)}  # fmt: skip
         if fig.extra is not None and entry["status"] != "not run":
