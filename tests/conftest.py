@@ -2,8 +2,11 @@
 
 A test that needs jit (long rollouts, training, jitted-vs-unjitted agreement) marks itself ``@pytest.mark.jit``; the
 autouse fixture below then re-enables jit for that test only, and such a test runs its long unjitted parts (a whole
-env step) inside ``_eager.eager()``. Every other test runs inside ``eager()`` as a whole (jit off, primitives
-compiled without XLA's optimisation passes: see ``tests/_eager.py``).
+env step) inside ``_eager.eager()``. ``@pytest.mark.jit(optimized=False)`` also turns XLA's optimisation passes off
+(``jax_disable_most_optimizations``), for a test of what a few steps of a large program do rather than of the
+program as shipped: an Ant test's compile takes 15-30% less on a 2-core CPU. The flag is not in jit's cache key, so
+a jitted function keeps the executable of its first compile. Every other test runs inside ``eager()`` as a whole
+(jit off, primitives compiled without XLA's optimisation passes: see ``tests/_eager.py``).
 
 Jitted programs that took over a second to compile are kept in a persistent compilation cache shared by the run's
 processes (both `pytest -n 2` workers; removed when the run ends): the suite compiles many programs twice (a run
@@ -42,9 +45,19 @@ def pytest_sessionfinish(session):
 
 @pytest.fixture(autouse=True)
 def _jit_for_marked_tests(request):
-    if request.node.get_closest_marker("jit") is not None:
-        with jax.disable_jit(False):
-            yield
+    marker = request.node.get_closest_marker("jit")
+    if marker is not None:
+        if marker.kwargs.get("optimized", True):
+            with jax.disable_jit(False):
+                yield
+        else:  # a test of what a program does, not of how XLA compiles it: compiled without the optimisation passes
+            previous = jax.config.read("jax_disable_most_optimizations")
+            jax.config.update("jax_disable_most_optimizations", True)
+            try:
+                with jax.disable_jit(False):
+                    yield
+            finally:
+                jax.config.update("jax_disable_most_optimizations", previous)
     else:
         with eager():
             yield

@@ -103,7 +103,7 @@ def test_sizes_and_timestep(task):
 
 
 # -- unjitted: observation layout, step contract, jit agreement ---------------------------------------------------
-@pytest.mark.parametrize("task", ["ant_target", pytest.param("ant_maze", marks=pytest.mark.jit)])
+@pytest.mark.parametrize("task", ["ant_target", pytest.param("ant_maze", marks=pytest.mark.jit(optimized=False))])
 def test_observation_layout(task):
     roll = unjitted_rollout(task) if task == "ant_target" else jitted_rollout(task)
     for state in roll["states"]:
@@ -146,7 +146,7 @@ def test_bad_action_shape_is_a_clear_error():
 
 
 # -- starts, success, failure terminals (jitted) ------------------------------------------------------------------
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_ant_target_starts_on_the_arc_with_random_yaw():
     fns = jitted("ant_target")  # the single-env reset the agreement test compiled: 256 calls, no new program
     env = fns["env"]
@@ -164,7 +164,7 @@ def test_ant_target_starts_on_the_arc_with_random_yaw():
     np.testing.assert_allclose(states.metrics["distance"], 5.0, rtol=1e-5)
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_ant_maze_geometry_and_geodesic_progress():
     fns = jitted("ant_maze")
     env = fns["env"]
@@ -189,7 +189,7 @@ def _place(env, state, xy=None, z=None, qvel=None):
     return state.replace(pipeline_state=ps)
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 @pytest.mark.parametrize("task", TASKS)
 def test_success_failure_and_nan_terminals(task):
     fns = jitted(task)
@@ -213,7 +213,7 @@ def test_success_failure_and_nan_terminals(task):
     assert np.all(np.isfinite(out.obs)) and np.all(np.isfinite(out.metrics["dense_reward"]))
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_walking_ant_cannot_pass_through_walls():
     """Pushed into the middle wall (both faces) and two borders (1 g on the torso) under random torques, the torso
     never enters a wall while it is below the wall tops (an ant high enough to clear a 1 m wall is unhealthy: its
@@ -251,7 +251,7 @@ def test_walking_ant_cannot_pass_through_walls():
 
 
 # -- wrappers -----------------------------------------------------------------------------------------------------
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 @pytest.mark.parametrize(("task", "mode"), [("point_mass", "fresh"), ("point_mass", "pool"), ("ant_target", "pool")])
 def test_real_resets_draw_new_starts_and_keep_the_final_observation(task, mode):
     """The training wrapper's real resets (env-agnostic: both modes on point_mass, which compiles in seconds; the
