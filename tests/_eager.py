@@ -13,11 +13,16 @@ import jax
 
 
 @contextlib.contextmanager
-def eager():
+def unoptimized(disable_jit: bool = False):
+    """jit disabled or enabled (`disable_jit`), XLA's optimisation passes off (`jax_disable_most_optimizations`)."""
     previous = jax.config.read("jax_disable_most_optimizations")
     jax.config.update("jax_disable_most_optimizations", True)
     try:
-        with jax.disable_jit(True):
+        with jax.disable_jit(disable_jit):
             yield
     finally:
         jax.config.update("jax_disable_most_optimizations", previous)
+
+
+def eager():
+    return unoptimized(disable_jit=True)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import jax
 import pytest
-from _eager import eager
+from _eager import eager, unoptimized
 
 jax.config.update("jax_disable_jit", True)
 
@@ -51,13 +51,8 @@ def _jit_for_marked_tests(request):
             with jax.disable_jit(False):
                 yield
         else:  # a test of what a program does, not of how XLA compiles it: compiled without the optimisation passes
-            previous = jax.config.read("jax_disable_most_optimizations")
-            jax.config.update("jax_disable_most_optimizations", True)
-            try:
-                with jax.disable_jit(False):
-                    yield
-            finally:
-                jax.config.update("jax_disable_most_optimizations", previous)
+            with unoptimized(disable_jit=False):
+                yield
     else:
         with eager():
             yield
