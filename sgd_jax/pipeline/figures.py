@@ -161,12 +161,17 @@ def check_sets(set_dirs: Mapping[str, Path], needed) -> None:
             raise SystemExit(f"error: {key}'s trajectory set {set_dirs[key]} does not exist (see the README's sets)")
 
 
+def _on_pixels(args: argparse.Namespace, task: str) -> bool:
+    """``--pixels`` was given and the task renders its frames from the set's states (`observations.RENDERERS`)."""
+    from sgd_jax.data.observations import RENDERERS
+
+    return bool(getattr(args, "pixels", False)) and task in RENDERERS
+
+
 def task_env(args: argparse.Namespace, task: str, env: Mapping[str, Any]) -> dict:
     """A panel's env options: `env` (the figure's for `task`), on the pixel env with ``--pixels`` where the task can
     render its frames from the set's states (`sgd_jax.data.observations.RENDERERS`)."""
-    from sgd_jax.data.observations import RENDERERS
-
-    return {**env, "obs_type": "pixels"} if getattr(args, "pixels", False) and task in RENDERERS else dict(env)
+    return {**env, "obs_type": "pixels"} if _on_pixels(args, task) else dict(env)
 
 
 def frame_stack(args: argparse.Namespace, env: Mapping[str, Any]) -> int:
@@ -177,10 +182,7 @@ def frame_stack(args: argparse.Namespace, env: Mapping[str, Any]) -> int:
 def curve_dir(args: argparse.Namespace, task: str, name: str) -> Path:
     """Where a curve trains: OUT/curves/TASK-NAME, with ``-pixels`` for a task ``--pixels`` puts on frames (a state
     curve and a pixel curve of one OUT never share a directory, nor are read as each other)."""
-    from sgd_jax.data.observations import RENDERERS
-
-    pixels = getattr(args, "pixels", False) and task in RENDERERS
-    return Path(args.out) / "curves" / f"{task}-{name}{'-pixels' if pixels else ''}"
+    return Path(args.out) / "curves" / f"{task}-{name}{'-pixels' if _on_pixels(args, task) else ''}"
 
 
 def check_frame_stack(args: argparse.Namespace) -> None:
