@@ -13,9 +13,12 @@
 # Usage: experiments/pixels_gpu.sh [OUT (default runs/pixels)] [SECONDS_FOR_THIS_JOB (default 540)]
 # Run it from the repository root. Settings through the environment (defaults: the paper's scale):
 #   PIX_SET (sets/ball_maze_mpc), PIX_PRESET (paper), PIX_SUBGOAL_PRESET (paper), PIX_ENVS (2048), PIX_STACK (4),
-#   PIX_BUDGET (env steps a seed, 10000000), PIX_SEEDS (1), PIX_METHODS ("subgoal a2c value_reward aggrevated", beside
-#   subgoal_svdd), PIX_THROUGHPUT_STEPS (4000000), PIX_EVAL_EPISODES (64), PIX_FLAGS (more learn flags, e.g.
-#   "--a2c.learning-rate 3e-5"). A smoke run on a CPU: PIX_SET=experiments/data/ball_maze_mpc48 PIX_PRESET=tiny
+#   PIX_BUDGET (env steps a seed, 10000000), PIX_SEEDS (1), PIX_MAIN (learn's --method, subgoal_svdd), PIX_METHODS
+#   ("subgoal a2c value_reward aggrevated", beside PIX_MAIN; "" for PIX_MAIN alone), PIX_THROUGHPUT_STEPS (4000000;
+#   0 skips step 2), PIX_VIS (1; 0 skips step 3), PIX_EVAL_EPISODES (64), PIX_FLAGS (more learn flags, e.g.
+#   "--a2c.learning-rate 3e-5"). One method on its own, from the stages it needs only (aggrevated: BC and V_hat):
+#   PIX_MAIN=aggrevated PIX_METHODS= PIX_THROUGHPUT_STEPS=0 PIX_VIS=0 experiments/pixels_gpu.sh runs/pixels_agg.
+#   A smoke run on a CPU: PIX_SET=experiments/data/ball_maze_mpc48 PIX_PRESET=tiny
 #   PIX_SUBGOAL_PRESET=tiny PIX_ENVS=8 PIX_BUDGET=400 PIX_THROUGHPUT_STEPS=800 PIX_EVAL_EPISODES=2 PIX_OBS=state
 #   (PIX_OBS=state: the same steps on states, since the conv nets' sub-goal learning takes hours on a CPU).
 set -u
@@ -23,7 +26,7 @@ O=${1:-runs/pixels}; LIMIT=${2:-540}
 PY=${PY:-python3}; END=$(( $(date +%s) + LIMIT )); t0=$(date +%s)
 SET=${PIX_SET:-sets/ball_maze_mpc}; PRESET=${PIX_PRESET:-paper}; SGP=${PIX_SUBGOAL_PRESET:-paper}
 ENVS=${PIX_ENVS:-2048}; STACK=${PIX_STACK:-4}; BUDGET=${PIX_BUDGET:-10000000}; SEEDS=${PIX_SEEDS:-1}
-METHODS=${PIX_METHODS:-subgoal a2c value_reward aggrevated}; TSTEPS=${PIX_THROUGHPUT_STEPS:-4000000}
+MAIN=${PIX_MAIN:-subgoal_svdd}; METHODS=${PIX_METHODS-subgoal a2c value_reward aggrevated}; TSTEPS=${PIX_THROUGHPUT_STEPS:-4000000}
 EPISODES=${PIX_EVAL_EPISODES:-64}; OBS=${PIX_OBS:-pixels}
 mkdir -p "$O/logs"
 lap() { echo "[$1] at $(( $(date +%s) - t0 )) s"; }
@@ -36,29 +39,29 @@ if [ ! -f "$SET/meta.json" ]; then
     || { echo "error: recording $SET failed or ran out of time: $O/logs/set.log" >&2; exit 1; }
 fi
 lap set
-if [ ! -f "$O/throughput.json" ]; then
+if [ "$TSTEPS" != 0 ] && [ ! -f "$O/throughput.json" ]; then
   bounded 60 $PY benchmarks/train_throughput.py --task ball_maze --frame-stack $STACK --obs $OBS --num-envs $ENVS \
     --unroll 20 --steps $TSTEPS --contenders raw,a2c_loop --out "$O/throughput.json" > "$O/logs/throughput.log" 2>&1 \
     || echo "throughput: stopped or failed (rc $?): $O/logs/throughput.log" >&2
 fi
 lap throughput
-if [ ! -f "$O/vis/fig_visualization.json" ]; then
+if [ "${PIX_VIS:-1}" != 0 ] && [ ! -f "$O/vis/fig_visualization.json" ]; then
   bounded 60 $PY experiments/fig_visualization.py --out "$O/vis" --tasks ball_maze --set "ball_maze=$SET" \
     --subgoal-preset $SGP --obs state > "$O/logs/vis.log" 2>&1 || echo "vis: stopped or failed (rc $?): $O/logs/vis.log" >&2
 fi
 lap vis
 # the RL runs still to train share what is left (the stages come first on a first call: half of it for them)
 n=$(( $(echo $METHODS | wc -w) + 1 )); done_runs=0
-for m in subgoal_svdd $METHODS; do
+for m in $MAIN $METHODS; do
   [ -f "$O/learn/rl-$m/metrics.jsonl" ] && $PY -c "import sys;from sgd_jax.pipeline.curves import is_complete;sys.exit(0 if is_complete('$O/learn/rl-$m', $BUDGET * $SEEDS) else 1)" 2>/dev/null && done_runs=$(( done_runs + 1 ))
 done
 todo=$(( n - done_runs )); [ $todo -lt 1 ] && todo=1
 # each run's share keeps 60 s aside for its compile and final evaluation
-budget_s=$(( $(left) - 60 )); [ -f "$O/learn/summary.json" ] || [ -d "$O/learn/rl-subgoal_svdd" ] || budget_s=$(( budget_s / 2 ))
+budget_s=$(( $(left) - 60 )); [ -f "$O/learn/summary.json" ] || [ -d "$O/learn/rl-$MAIN" ] || budget_s=$(( budget_s / 2 ))
 PER=${PIX_RL_SECONDS:-$(( budget_s / todo - 60 ))}; [ $PER -lt 1 ] && PER=1
 RESUME=""; [ -f "$O/learn/learn.json" ] && RESUME=--resume
 bounded 30 $PY -m sgd_jax.learn --task ball_maze --env.obs_type $OBS --frame-stack $STACK \
-  --trajectories "$SET" --n-goals 4 --preset $PRESET --subgoal-preset $SGP --method subgoal_svdd --compare $METHODS \
+  --trajectories "$SET" --n-goals 4 --preset $PRESET --subgoal-preset $SGP --method $MAIN ${METHODS:+--compare $METHODS} \
   --budget $BUDGET --seeds $SEEDS --eval-episodes $EPISODES --a2c.num-envs $ENVS --a2c.unroll-length 20 \
   --a2c.value-warmup-updates 100 --time-limit $PER --run-dir "$O/learn" $RESUME ${PIX_FLAGS:-} \
   > "$O/logs/learn.log" 2>&1
