@@ -165,8 +165,10 @@ class _AntTask(MjxTask):
 
     def step(self, state: State, action: jax.Array) -> State:
         check_action(action, self.action_size, type(self).__name__)
-        action = jp.clip(action, -1.0, 1.0)
         ps0 = state.pipeline_state
+        # in the physics' own dtype, strongly typed: a weakly typed action (`jp.full(8, 0.3)`) would make the next
+        # state's `ctrl` weakly typed, and a jitted step fed its own output would compile a second program
+        action = jp.clip(jp.asarray(action, ps0.ctrl.dtype), -1.0, 1.0)
         ps = self.pipeline_step(ps0, action)
         finite = physics_is_finite(ps)
         xy0 = ps0.qpos[0:2]

@@ -134,9 +134,11 @@ def test_jitted_and_unjitted_steps_agree(task):
         s_jit = unstack(fns["vstep"](batch, jp.stack([a] * BATCH)), 0)
         np.testing.assert_allclose(s_jit.obs, roll["states"][i + 1].obs, rtol=1e-4, atol=1e-4)
         assert float(s_jit.done) == float(roll["states"][i + 1].done)
-    # the step's output has the reset's structure and dtypes (no recompilation of loops carrying the state)
-    assert jax.tree.structure(s_jit) == jax.tree.structure(s0)
-    assert [(x.dtype, x.shape) for x in jax.tree.leaves(s_jit)] == [(x.dtype, x.shape) for x in jax.tree.leaves(s0)]
+        # each step's output has the reset's structure, dtypes and weak types, also from the weakly typed
+        # `jp.full(8, 0.3)`: a jitted step fed its own output compiles no second program
+        assert jax.tree.structure(s_jit) == jax.tree.structure(s0)
+        types = [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(s_jit)]
+        assert types == [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(s0)], f"action {i}"
 
 
 def test_bad_action_shape_is_a_clear_error():

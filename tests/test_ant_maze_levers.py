@@ -134,7 +134,7 @@ def rollout(name: str) -> np.ndarray:
     return _ROLLOUTS[name]
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)  # every rollout of this file compiles the same way: default and levers alike
 @pytest.mark.parametrize("name", ["pairs", "no_hips"])
 def test_world_keeping_levers_follow_the_default(name):
     """Pressed on the walls, the cull (6 nearest capsule-box pairs: here it keeps every touching one) and the
@@ -144,7 +144,7 @@ def test_world_keeping_levers_follow_the_default(name):
     np.testing.assert_allclose(lever[:SAME_STEPS], base[:SAME_STEPS], atol=1e-3)
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_capsule_wall_stops_a_pushed_ant():
     """Pushed into the rails' south face, round end and north face, the torso sphere (radius 0.25 m) never sinks
     more than 5 cm into the rails, and each of the three presses on them; the fourth stays inside the east border.

@@ -18,7 +18,8 @@ TASKS = ["ant_maze"]
 def _compare(task: str, tmp_path: Path, steps: int = 200) -> dict:
     """Runs tests/mjx_vs_c.py in a float64 subprocess at 50 and at 4 line-search iterations."""
     out = tmp_path / f"{task}.json"
-    env = dict(os.environ, JAX_ENABLE_X64="1", JAX_PLATFORMS="cpu")
+    # compiled without XLA's optimisation passes (the comparison is of the arithmetic, which they do not change)
+    env = dict(os.environ, JAX_ENABLE_X64="1", JAX_PLATFORMS="cpu", JAX_DISABLE_MOST_OPTIMIZATIONS="1")
     script = Path(__file__).with_name("mjx_vs_c.py")
     subprocess.run([sys.executable, str(script), task, "50,4", str(steps), str(out)],
                    check=True, env=env, capture_output=True)  # fmt: skip

@@ -1,6 +1,6 @@
 """The train and evaluate CLIs end to end (tiny presets), config errors, the reward registry, the brax shim."""
 
-import importlib.util
+import importlib
 import inspect
 import json
 import os
@@ -61,7 +61,7 @@ def test_cli_tiny_point_mass_two_seeds_then_evaluate_video_rollout_and_resume(tm
     assert [line["units"] for line in loop.read_metrics(run)] == [400, 800, 1200]
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)  # what the CLI does with the Ant, not how XLA compiles it
 def test_cli_tiny_ant_target(tmp_path, capsys):
     """The one test that touches the Ant: the tiny preset, jitted, end to end."""
     run = tmp_path / "ant"
@@ -132,11 +132,11 @@ def test_reward_registry_is_a_plain_dict():
         del methods.REWARDS["test_constant"]
 
 
-def test_brax_shim_still_needed():
+def test_brax_shim_still_needed(monkeypatch):
     """Fails the day brax releases its fix of issue 671 (or jax brings the function back): then drop the shim."""
-    spec = importlib.util.spec_from_file_location("_brax_compat", ROOT / "benchmarks" / "_brax_compat.py")
-    compat = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(compat)
+    # imported as the benchmarks import it (a module in sys.modules: its dataclasses resolve their annotations there)
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    compat = importlib.import_module("_brax_compat")
     from brax.training.agents.ppo import train as ppo_train
 
     current = getattr(jax, "device_put_replicated", None)
