@@ -22,7 +22,10 @@ inputs returning zeros of the same outputs (the host's launch, argument and resu
 (chunk - rollouts) / chunk is the share of everything that is not acting (the reward, its diagnostics, the episode
 metrics and the update), `non_rollout_ms_per_update` the same per update. Beside them, on the same card, the same
 rollouts on the chunk's seeds axis of 1 (`rollouts_on_seed_axis`: the chunk vmaps its program over the seeds) and
-the wrapped env alone under random actions for the same env steps (`raw_env`, `train_throughput.py`'s `raw`), so
+the wrapped env alone under random actions for the same env steps (`raw_env`, `train_throughput.py`'s `raw`) and
+replaying the actions the rollouts took (`replayed_actions`: the physics of the policy's actions without its
+forward, sampling and transition record; `rollouts_vs_replay` is the acting's own cost, `replay_vs_raw` what the
+actions do to the physics), so
 `chunk_vs_raw` is the loop's chunk against the env in one run. Parts overlap (`loss` contains `forward`
 and `advantages`, `grad` contains `loss`, `update` contains every part but `reward`): they say what dominates, not
 a sum. Compile events are counted per part (`_common.CompileLog`; each part is jitted afresh, so its first call
@@ -152,6 +155,22 @@ def _floor(fn, args: tuple):
     return jax.jit(lambda *a: jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes))
 
 
+def _rollout_actions(state, key, *, fns, updates):
+    """The actions `_rollout_chunk(state, key)` takes, `[updates * unroll, B, ...]` in time order."""
+
+    def body(carry, k):
+        carry, tr, _ = train.rollout(carry, k, static=fns.static)
+        return carry, tr.action
+
+    _, actions = jax.lax.scan(body, state, jax.random.split(key, updates))
+    return actions.reshape((-1, *actions.shape[2:]))
+
+
+def _replay(env_state, actions, *, env):
+    """The wrapped env stepped from `env_state` with `actions` `[steps, B, ...]`, nothing else."""
+    return jax.lax.scan(lambda s, a: (env.step(s, a), None), env_state, actions)[0]
+
+
 def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:
     """The setup's whole chunk (seeds axis of 1) and its rollouts alone: seconds per chunk call."""
     state = jax.block_until_ready(fns.init(jax.random.PRNGKey(0)))
@@ -185,13 +204,21 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
         )
     )
     raw_part = time_part(raw, ((one.env_state, jax.random.PRNGKey(4)),), repeats)
+    # the env alone from the same state stepped with the actions the rollouts took (same key): the physics of the
+    # policy's actions without the policy's forward, sampling and transition record
+    actions = jax.jit(functools.partial(_rollout_actions, fns=fns, updates=updates))(one, jax.random.PRNGKey(3))
+    replay = jax.jit(functools.partial(_replay, env=fns.static.env))
+    replay_part = time_part(replay, (one.env_state, actions), repeats)
     per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / updates
     return {
         "chunk": chunk,
         "rollouts": roll,
         "rollouts_on_seed_axis": seeds_roll,
         "raw_env": raw_part,
+        "replayed_actions": replay_part,
         "rollouts_vs_raw": raw_part["median_s"] / roll["median_s"],
+        "replay_vs_raw": raw_part["median_s"] / replay_part["median_s"],
+        "rollouts_vs_replay": replay_part["median_s"] / roll["median_s"],
         "chunk_vs_raw": raw_part["median_s"] / chunk["median_s"],
         "updates_per_chunk": updates,
         "non_rollout_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
@@ -233,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     steady = [result["parts"]["dispatch"]["compiles"]["timed_calls"]]
     steady += [span for n in parts for span in (result["parts"][n], result["parts"][n]["floor"])]
     steady = [span["compiles"]["timed_calls"] if "compiles" in span else span for span in steady]
-    chunk_parts = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env")
+    chunk_parts = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env", "replayed_actions")
     steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in chunk_parts]
     result["steady_compiles"] = sum(span["backend_compiles"] for span in steady)
     c = result["chunk"]
@@ -245,7 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     log(
         f"seconds a chunk's worth of env steps: raw env {c['raw_env']['median_s']:.4f}, rollouts "
-        f"{c['rollouts']['median_s']:.4f}, rollouts on the seed axis {c['rollouts_on_seed_axis']['median_s']:.4f}, "
+        f"{c['rollouts']['median_s']:.4f}, the env replaying their actions {c['replayed_actions']['median_s']:.4f}, "
+        f"rollouts on the seed axis {c['rollouts_on_seed_axis']['median_s']:.4f}, "
         f"chunk {c['chunk']['median_s']:.4f} (chunk / raw rate {c['chunk_vs_raw']:.3f})"
     )
     for name in parts:

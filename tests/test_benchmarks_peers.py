@@ -127,8 +127,30 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     assert result["steady_compiles"] == 0 and result["chunk"]["chunk"]["compiles"]["first_call"]["backend_compiles"]
     assert result["chunk"]["updates_per_chunk"] == 2 and result["num_envs"] == 4 and result["device"]
     c = result["chunk"]  # the env alone and the rollouts on the seed axis, timed beside the chunk on the same card
-    for name in ("rollouts_on_seed_axis", "raw_env"):
+    for name in ("rollouts_on_seed_axis", "raw_env", "replayed_actions"):
         assert c[name]["repeats"] == 3 and c[name]["compiles"]["timed_calls"]["backend_compiles"] == 0
+    assert c["rollouts_vs_replay"] == pytest.approx(c["replayed_actions"]["median_s"] / c["rollouts"]["median_s"])
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
         update_profile.main([*argv[:2], "--repeats", "0", "--out", str(tmp_path / "bad.json")])
     assert not (tmp_path / "bad.json").exists()
+
+
+@pytest.mark.jit
+def test_update_profile_replay_steps_the_env_the_rollouts_stepped():
+    """The replayed actions are the rollouts' own: stepping the env with them from the same state ends where the
+    rollouts end (so `replayed_actions` times the same physics without the policy)."""
+    import functools
+
+    import update_profile
+
+    cfg = train_throughput.a2c_config("point_mass", 4, 3, 2, "pool")
+    fns, _ = train.build(cfg)
+    with jax.disable_jit(False):
+        one = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))
+        key = jax.random.PRNGKey(3)
+        actions = jax.jit(functools.partial(update_profile._rollout_actions, fns=fns, updates=2))(one, key)
+        replayed = jax.jit(functools.partial(update_profile._replay, env=fns.static.env))(one.env_state, actions)
+        rolled = jax.jit(functools.partial(train_throughput._rollout_chunk, fns=fns, updates=2))(one, key).env_state
+    assert actions.shape[:2] == (2 * 3, 4)
+    np.testing.assert_array_equal(np.asarray(replayed.obs), np.asarray(rolled.obs))
+    np.testing.assert_array_equal(np.asarray(replayed.done), np.asarray(rolled.done))
