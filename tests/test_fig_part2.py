@@ -34,7 +34,7 @@ def _check_curves(res: dict, names: set[str]) -> None:
         assert set(entry["final"]) == {"success_rate", "discounted_return", "episode_length"}
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_the_three_figures_tiny_point_mass_then_resume_nothing(tmp_path, capsys, sets):
     """The programs the figures share (the n_g = 3 curves of all three, the BC stages of both sets) compile once:
     the suite's persistent compilation cache (tests/conftest.py) serves the later ones."""
