@@ -284,7 +284,7 @@ def test_real_resets_draw_new_starts_and_keep_the_final_observation(task, mode):
     assert np.all(np.asarray(state.info["steps"]) == 3)
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_brax_training_wrappers_run_on_the_tasks():
     from brax.envs.wrappers import training
 

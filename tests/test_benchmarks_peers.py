@@ -106,7 +106,7 @@ def test_work_per_env_step_follows_the_settings():
     assert small["env_steps"] == 32 * 10 * 32 and small["a2c"]["gradient_steps"] == 16
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_path):
     import json
 

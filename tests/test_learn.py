@@ -15,7 +15,7 @@ TINY = ["--task", "point_mass", "--n-goals", "3", "--preset", "tiny", "--budget"
         "--eval-episodes", "2", "--quiet"]  # fmt: skip
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_learn_end_to_end_then_a_rerun_trains_nothing(tmp_path, capsys, monkeypatch):
     set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
     run = tmp_path / "run"
@@ -170,7 +170,7 @@ def test_the_no_task_defaults_flag_reaches_the_config(monkeypatch, capsys):
     assert seen[2].a2c == {"learning_rate": 5e-4} and seen[2].rl_a2c["learning_rate"] == 5e-4
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_frame_stack_reaches_bc_and_every_rl_run(tmp_path, capsys):
     """`--frame-stack 2`: BC clones stacks of the set's states, the RL runs step the stacked env from that policy,
     and the sub-goal reward (trained on single states) reads the newest frame of the stack."""

@@ -88,7 +88,7 @@ def test_expert_line_by_hand(tmp_path):
     assert np.isclose(line["discounted_return"], np.mean(0.9 ** (steps - 1.0)))
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_fig_baselines_tiny_point_mass_then_resumes_nothing(tmp_path, capsys):
     set_dir = scripted_set(tmp_path / "set", discrete=False, episodes=24)
     fig = load_experiment("fig_baselines")
