@@ -49,7 +49,7 @@ def test_tilt_target_and_sticky_proposals():
     assert 0.6 < np.mean(sticky[:, 1:] == sticky[:, :-1]) < 0.95
 
 
-@pytest.mark.jit
+@pytest.mark.jit(optimized=False)
 def test_mpc_solves_the_last_gate(tmp_path):
     """Two episodes starting in ring 1, 30 degrees from wall 0's gate: the tiny MPC reaches the goal."""
     theta = np.radians(150.0)
