@@ -4,9 +4,11 @@ A test that needs jit (long rollouts, training, jitted-vs-unjitted agreement) ma
 autouse fixture below then re-enables jit for that test only, and such a test runs its long unjitted parts (a whole
 env step) inside ``_eager.eager()``. ``@pytest.mark.jit(optimized=False)`` also turns XLA's optimisation passes off
 (``jax_disable_most_optimizations``), for a test of what a few steps of a large program do rather than of the
-program as shipped: an Ant test's compile takes 15-30% less on a 2-core CPU. The flag is not in jit's cache key, so
-a jitted function keeps the executable of its first compile. Every other test runs inside ``eager()`` as a whole
-(jit off, primitives compiled without XLA's optimisation passes: see ``tests/_eager.py``).
+program as shipped: on a 2-core CPU a test took 15-60% less (the tiny Ant CLI run's chunk compiled in 23 s against
+57 s, the three-figure point_mass test ran 111 s against 170 s); a test whose jitted code then runs long can take
+more (the ball_maze wall-crossing rollout, 8 -> 23 s), so the mark is kept where it measured faster. The flag is not
+in jit's cache key, so a jitted function keeps the executable of its first compile. Every other test runs inside
+``eager()`` as a whole (jit off, primitives compiled without XLA's optimisation passes: see ``tests/_eager.py``).
 
 Jitted programs that took over a second to compile are kept in a persistent compilation cache shared by the run's
 processes (both `pytest -n 2` workers; removed when the run ends): the suite compiles many programs twice (a run
