@@ -145,12 +145,12 @@ def test_update_profile_replay_steps_the_env_the_rollouts_stepped():
 
     cfg = train_throughput.a2c_config("point_mass", 4, 3, 2, "pool")
     fns, _ = train.build(cfg)
-    with jax.disable_jit(False):
-        one = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))
-        key = jax.random.PRNGKey(3)
-        actions = jax.jit(functools.partial(update_profile._rollout_actions, fns=fns, updates=2))(one, key)
-        replayed = jax.jit(functools.partial(update_profile._replay, env=fns.static.env))(one.env_state, actions)
-        rolled = jax.jit(functools.partial(train_throughput._rollout_chunk, fns=fns, updates=2))(one, key).env_state
+    one = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))
+    key = jax.random.PRNGKey(3)
+    actions = jax.jit(functools.partial(update_profile._rollout_actions, fns=fns, updates=2))(one, key)
+    replayed = jax.jit(functools.partial(update_profile._replay, env=fns.static.env))(one.env_state, actions)
+    rolled = jax.jit(functools.partial(train_throughput._rollout_chunk, fns=fns, updates=2))(one, key).env_state
     assert actions.shape[:2] == (2 * 3, 4)
-    np.testing.assert_array_equal(np.asarray(replayed.obs), np.asarray(rolled.obs))
-    np.testing.assert_array_equal(np.asarray(replayed.done), np.asarray(rolled.done))
+    assert jax.tree.structure(replayed) == jax.tree.structure(rolled)
+    for got, want in zip(jax.tree.leaves(replayed), jax.tree.leaves(rolled), strict=True):  # the whole env state
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
