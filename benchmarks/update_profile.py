@@ -33,9 +33,14 @@ compiles); `steady_compiles` sums the timed calls' backend compiles (0 is the cl
 
     python benchmarks/update_profile.py --task ant_target --num-envs 4096            # one GPU
     python benchmarks/update_profile.py --task point_mass --num-envs 16 --repeats 5  # a CPU, seconds
+    python benchmarks/update_profile.py --task ant_target --num-envs 16384 --sections chunk  # the chunk split only
 
 Writes a JSON (`--out`, default `benchmarks/results/update_profile_<device>_<task>_<envs>.json`: device, versions,
-settings, every part's milliseconds and share of `update`, the chunk split) and prints a table to stderr.
+settings, every part's milliseconds and share of `update`, the chunk split) and prints a table to stderr. The two
+sections (`--sections`, default both: `parts`, the update's parts; `chunk`, the chunk against its rollouts and the
+env) each compile their own programs (on ant_target, about 8 and 6 env-sized compiles); the JSON is written after
+each section with `sections_done` and each section's `wall_s`, so a run stopped by a time limit keeps what it
+finished (`complete` false).
 """
 
 from __future__ import annotations
@@ -63,6 +68,10 @@ from sgd_jax.train.steps import newest_frames, unroll_batch  # noqa: E402
 
 #: The update's parts, in the order they are timed and reported.
 PARTS = ("stats", "reward", "forward", "advantages", "loss", "grad", "optimizer", "update")
+#: The script's sections (`--sections`: these, in the order given).
+SECTIONS = ("parts", "chunk")
+#: The chunk's spans, each timed with its compile events.
+CHUNK_SPANS = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env", "replayed_actions")
 
 
 def log(*args) -> None:
@@ -234,10 +243,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--updates-per-chunk", type=int, default=20, help="A2C updates per jitted chunk")
     parser.add_argument("--repeats", type=int, default=50, help="timed calls per part (median)")
     parser.add_argument("--out", default=None, help="output JSON path")
+    parser.add_argument(
+        "--sections",
+        nargs="+",
+        choices=SECTIONS,
+        default=list(SECTIONS),
+        help="what to time, in this order (default: both)",
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.num_envs < 1 or args.unroll < 1 or args.updates_per_chunk < 1:
         parser.error("--repeats, --num-envs, --unroll and --updates-per-chunk must be positive")
+    sections = list(dict.fromkeys(args.sections))  # in the order given, each once
 
+    t_start = time.perf_counter()
     cfg = a2c_config(args.task, args.num_envs, args.unroll, args.updates_per_chunk, "pool")
     fns, reward_params = train.build(cfg)
     device = jax.devices()[0]
@@ -252,41 +270,69 @@ def main(argv: list[str] | None = None) -> int:
         "updates_per_chunk": args.updates_per_chunk,
         "network": {"policy": list(cfg.network.policy_hidden_sizes), "value": list(cfg.network.value_hidden_sizes)},
         "optimizer": cfg.a2c.optimizer,
+        "sections": sections,
+        "sections_done": [],
+        "wall_s": {"build": time.perf_counter() - t_start},
+        "complete": False,
     }
-    log(f"device {result['device']} ({result['backend']}), {args.task}, {args.num_envs} envs, unroll {args.unroll}")
-    result["parts"] = profile_update(fns, reward_params, args.repeats)
-    result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10))
-    parts = [n for n in PARTS if n in result["parts"]]
-    steady = [result["parts"]["dispatch"]["compiles"]["timed_calls"]]
-    steady += [span for n in parts for span in (result["parts"][n], result["parts"][n]["floor"])]
-    steady = [span["compiles"]["timed_calls"] if "compiles" in span else span for span in steady]
-    chunk_parts = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env", "replayed_actions")
-    steady += [result["chunk"][n]["compiles"]["timed_calls"] for n in chunk_parts]
-    result["steady_compiles"] = sum(span["backend_compiles"] for span in steady)
-    c = result["chunk"]
-    log(
-        f"dispatch {1e3 * result['parts']['dispatch']['median_s']:.3f} ms; update alone "
-        f"{result['parts']['update']['ms']:.3f} ms; in the chunk, all but the rollouts "
-        f"{c['non_rollout_ms_per_update']:.3f} ms an update ({100 * c['non_rollout_share_of_chunk']:.1f}% of the "
-        f"chunk); steady compiles {result['steady_compiles']}"
-    )
-    log(
-        f"seconds a chunk's worth of env steps: raw env {c['raw_env']['median_s']:.4f}, rollouts "
-        f"{c['rollouts']['median_s']:.4f}, the env replaying their actions {c['replayed_actions']['median_s']:.4f}, "
-        f"rollouts on the seed axis {c['rollouts_on_seed_axis']['median_s']:.4f}, "
-        f"chunk {c['chunk']['median_s']:.4f} (chunk / raw rate {c['chunk_vs_raw']:.3f})"
-    )
-    for name in parts:
-        share = result["parts"][name]["share_of_update"]
-        log(f"  {name:<10} {result['parts'][name]['ms']:9.3f} ms  {'' if share is None else f'{100 * share:5.1f}%'}")
     out = Path(
         args.out
         or Path(__file__).resolve().parent
         / "results"
         / f"update_profile_{device_tag()}_{args.task}_{args.num_envs}.json"
     )
-    write_json(result, out)
+    log(f"device {result['device']} ({result['backend']}), {args.task}, {args.num_envs} envs, unroll {args.unroll}")
+    for name in sections:
+        t0 = time.perf_counter()
+        if name == "parts":
+            result["parts"] = profile_update(fns, reward_params, args.repeats)
+        else:
+            result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10))
+        result["wall_s"][name] = time.perf_counter() - t0
+        result["sections_done"].append(name)
+        result["complete"] = len(result["sections_done"]) == len(sections)
+        result["steady_compiles"] = _steady_compiles(result)
+        write_json(result, out)  # after each section: a run stopped later keeps this one
+        log(f"[{name}] {result['wall_s'][name]:.1f} s; wrote {out}")
+    _report(result)
     return 0
+
+
+def _steady_compiles(result: dict) -> int:
+    """The backend compiles of every timed call of the sections done (0 is the claim)."""
+    spans = []
+    if "parts" in result:
+        parts = result["parts"]
+        spans.append(parts["dispatch"]["compiles"]["timed_calls"])
+        spans += [s["compiles"]["timed_calls"] for n in PARTS if n in parts for s in (parts[n], parts[n]["floor"])]
+    if "chunk" in result:
+        spans += [result["chunk"][n]["compiles"]["timed_calls"] for n in CHUNK_SPANS]
+    return sum(span["backend_compiles"] for span in spans)
+
+
+def _report(result: dict) -> None:
+    """The summary lines on stderr."""
+    if "parts" in result:
+        log(
+            f"dispatch {1e3 * result['parts']['dispatch']['median_s']:.3f} ms; update alone "
+            f"{result['parts']['update']['ms']:.3f} ms; steady compiles {result['steady_compiles']}"
+        )
+    if "chunk" in result:
+        c = result["chunk"]
+        log(
+            f"in the chunk, all but the rollouts {c['non_rollout_ms_per_update']:.3f} ms an update "
+            f"({100 * c['non_rollout_share_of_chunk']:.1f}% of the chunk)"
+        )
+        log(
+            f"seconds a chunk's worth of env steps: raw env {c['raw_env']['median_s']:.4f}, rollouts "
+            f"{c['rollouts']['median_s']:.4f}, the env replaying their actions "
+            f"{c['replayed_actions']['median_s']:.4f}, rollouts on the seed axis "
+            f"{c['rollouts_on_seed_axis']['median_s']:.4f}, chunk {c['chunk']['median_s']:.4f} (chunk / raw rate "
+            f"{c['chunk_vs_raw']:.3f})"
+        )
+    for name in [n for n in PARTS if n in result.get("parts", {})]:
+        share = result["parts"][name]["share_of_update"]
+        log(f"  {name:<10} {result['parts'][name]['ms']:9.3f} ms  {'' if share is None else f'{100 * share:5.1f}%'}")
 
 
 if __name__ == "__main__":
