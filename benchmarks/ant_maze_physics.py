@@ -20,7 +20,11 @@ Each collision function is timed alone on its own pairs (as many as the driver e
 concatenation) is the collision piece less their sum. A piece returns only the fields it writes; its time is the
 median over `--repeats` of `--profile-reps` back-to-back calls, less the time of a call that does next to nothing
 (`call_overhead_s`). Pieces jitted apart lose XLA's fusion across them, so their sum exceeds the whole step:
-shares are of that sum. `--cull-check K ...` also counts how often `max_wall_pairs=K` would drop a touching pair.
+shares are of that sum. `--cull-check K ...` also counts how often `max_wall_pairs=K` would drop a touching pair,
+`--contact-check K ...` how often `max_wall_contacts=K` would drop a touching wall contact. The variants (and so the
+rates) can be none (`--variants` with no value) when only a check is wanted:
+
+    python benchmarks/ant_maze_physics.py --variants --contact-check 4 8 12 16 --out /tmp/contacts.json
 """
 
 from __future__ import annotations
@@ -300,6 +304,66 @@ def cull_check(culls: list[int], steps: int = 60) -> dict:
     return result
 
 
+def contact_check(caps: list[int], steps: int = 60) -> dict:
+    """How often `max_wall_contacts=K` (MJX's `max_contact_points` top-k of the wall contacts) would drop an active
+    wall contact, and what K does to one control step: the world is the same at K while no more than K touch at once.
+
+    ant_maze with every wall contact kept (`max_wall_contacts=0`: all 125 slots), the 12 ants of `pushed_states`
+    under the same random torques as `cull_check` for `steps` control steps; after each, the wall contacts (condim 1;
+    the foot-floor ones, condim 3, are their own group and never dropped) that are active, `dist - includemargin <
+    0` (MJX's test: an inactive row is zeroed and exerts nothing), are counted per env: a sample of the last of each
+    control step's `physics_substeps`. Then, from every state of that rollout, one control step with the top-k at K
+    against the same step with every contact kept (the same qpos, qvel, applied forces and solver warm start, the
+    same action): the largest |qpos| difference after it (a whole rollout's would only measure chaos).
+    """
+    import numpy as np
+
+    base = make_variant("ant_maze:max_wall_contacts=0")
+    vstep = jax.vmap(base.step)
+
+    def body(states, action):
+        after = vstep(states, action)
+        c = after.pipeline_state.contact
+        active = jp.sum((c.dist - c.includemargin < 0) & (c.dim == 1), axis=-1)  # MJX's own test of a row
+        return after, (states, active, after.pipeline_state.qpos)
+
+    states = pushed_states(base, jax.jit(base.reset)(jax.random.PRNGKey(5)))
+    actions = jax.random.uniform(jax.random.PRNGKey(0), (steps, 12, 8), minval=-0.5, maxval=0.5)
+    before, counts, qpos_all = jax.jit(lambda s, a: jax.lax.scan(body, s, a)[1])(states, actions)
+    counts = np.asarray(counts)  # [T, 12]
+
+    def one_step(env):
+        def step(state, action):
+            ps = state.pipeline_state
+            fresh = env.pipeline_init(ps.qpos, ps.qvel, ps.act, ps.ctrl)
+            fresh = fresh.replace(xfrc_applied=ps.xfrc_applied, qacc_warmstart=ps.qacc_warmstart, time=ps.time)
+            return env.step(state.replace(pipeline_state=fresh), action).pipeline_state.qpos
+
+        return jax.jit(jax.vmap(jax.vmap(step)))
+
+    dim = np.asarray(states.pipeline_state.contact.dim)  # [ncon] (static in MJX's Data) or [12, ncon]
+    slots = int(np.sum(dim.reshape(-1, dim.shape[-1])[0] == 1))
+    values, freq = np.unique(counts, return_counts=True)
+    qpos_all = np.asarray(qpos_all)
+    result = {
+        "steps": steps,
+        "envs": 12,
+        "wall_contact_slots": slots,
+        "most_touching_at_once": int(counts.max()),
+        "env_steps_with_contact": int((counts > 0).sum()),
+        "touching_histogram": {str(int(v)): int(n) for v, n in zip(values, freq, strict=True)},
+        "env_steps_over_cap": {str(k): int((counts > k).sum()) for k in caps},
+        "one_step_max_abs_qpos_diff": {},
+    }
+    reference = np.asarray(one_step(base)(before, actions))  # the same re-made states, every contact kept
+    result["one_step_max_abs_qpos_diff"]["0"] = float(np.abs(reference - qpos_all).max())  # re-making alone
+    for k in caps:
+        got = np.asarray(one_step(make_variant(f"ant_maze:max_wall_contacts={k}"))(before, actions))
+        result["one_step_max_abs_qpos_diff"][str(k)] = float(np.abs(got - reference).max())
+    print(f"contact check: {result}", file=sys.stderr, flush=True)
+    return result
+
+
 def _ratios(rows: list[dict], reference: str) -> dict[str, float]:
     ref = {r["num_envs"]: r["env_steps_per_s"] for r in rows if r["variant"] == reference}
     return {f"{r['variant']}/{r['num_envs']}": r["env_steps_per_s"] / ref[r["num_envs"]]
@@ -308,18 +372,27 @@ def _ratios(rows: list[dict], reference: str) -> dict[str, float]:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), help="task[:key=value,...] (default: %(default)s)")
+    p.add_argument("--variants", nargs="*", default=list(VARIANTS),
+                   help="task[:key=value,...] (default: %(default)s; none: only the checks)")  # fmt: skip
     p.add_argument("--batch-sizes", nargs="+", type=int, default=[4096])
     p.add_argument("--steps", type=int, default=100, help="control steps per timed call")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--profile-variants", nargs="*", default=["brax_ant", "ant_maze"],
-                   help="variants (among --variants) profiled at the first batch size")  # fmt: skip
+    p.add_argument("--profile-variants", nargs="*", default=None,
+                   help="variants (among --variants) profiled at the first batch size (default: brax_ant and "
+                   "ant_maze, those of them among --variants)")  # fmt: skip
     p.add_argument("--profile-reps", type=int, default=20, help="back-to-back calls per timed profile sample")
     p.add_argument("--cull-check", nargs="*", type=int, default=[],
                    help="also count, for these max_wall_pairs values, how often the cull would drop a touching pair "
                    "(`cull_check`; the same on every device)")  # fmt: skip
+    p.add_argument("--contact-check", nargs="*", type=int, default=[],
+                   help="also count, for these max_wall_contacts values, how often the top-k would drop a touching "
+                   "wall contact (`contact_check`; the same on every device)")  # fmt: skip
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
+    if any(k < 1 for k in args.contact_check):
+        p.error("--contact-check values must be >= 1 (0 keeps every contact: nothing to check)")
+    if args.profile_variants is None:
+        args.profile_variants = [v for v in ("brax_ant", "ant_maze") if v in args.variants]
     missing = sorted(set(args.profile_variants) - set(args.variants))
     if missing:
         p.error(f"--profile-variants not among --variants: {', '.join(missing)}")
@@ -344,6 +417,7 @@ def main(argv=None) -> int:
         "ratio_to_ant_maze": _ratios(rows, "ant_maze"),
         "profile": profiles,
         "cull_check": cull_check(args.cull_check) if args.cull_check else None,
+        "contact_check": contact_check(args.contact_check) if args.contact_check else None,
         "wall_s": time.perf_counter() - t_start,
     }
     for key, ratio in result["ratio_to_brax_ant"].items():
