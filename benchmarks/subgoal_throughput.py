@@ -20,9 +20,17 @@ Cases:
     iterations and 23 relabellings over every frame of the set, measured, not extrapolated (the preset's batch and
     chunk: ``--batch-size`` and ``--chunk`` are the state case's). Its JSON is ``..._<backend>_pixel_set.json``.
 
-Two ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / ``chunk`` / ``on_chunk`` /
+Three ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / ``chunk`` / ``on_chunk`` /
 ``should_stop`` directly (what the device does, no disk), ``loop`` runs :func:`sgd_jax.loop.run` in a temporary run
-directory (metrics, TensorBoard, an orbax checkpoint after every chunk: what ``python -m sgd_jax.subgoals`` does).
+directory (metrics, TensorBoard, an orbax checkpoint after every chunk: what ``python -m sgd_jax.subgoals`` does),
+and ``profile`` cuts one SGD iteration into nested prefixes, each run ``--profile-iterations`` times in one jitted
+``lax.scan`` (compiled by a first call, then the median of 3 calls; the parameters stay at their initial values):
+``draw`` (B distinct trajectories drawn and their stored observations, labels and masks gathered), ``render`` (+ the
+classifier's inputs made from them: the frames, for ``pixel_set``; nothing for stored inputs), ``forward`` (+ the
+network), ``loss`` (+ CE and CASL), ``grad`` (+ the backward pass) and ``step`` (the learner's whole iteration, Adam
+included). Each prefix ends in a scalar it accumulates, so nothing is dead code; a piece's cost is its prefix less
+the one before (``pieces_ms``), and the pieces say what dominates (XLA fuses across them differently in each
+prefix, so they need not sum to ``step``).
 Every time is wall-clock, with the device synchronised; ``total_s`` includes compilation (reported apart too).
 
 Writes a JSON (``--out``, default ``benchmarks/results/subgoal_throughput_<backend>.json``) with the device name,
@@ -32,6 +40,7 @@ and prints a summary to stderr::
     python benchmarks/subgoal_throughput.py --case state --mode compute loop  # both modes
     python benchmarks/subgoal_throughput.py --small                           # a CPU-sized smoke run
     python benchmarks/subgoal_throughput.py --case pixel_set                  # the 400 MPC trajectories' frames
+    python benchmarks/subgoal_throughput.py --case pixel_set --mode profile   # where one iteration's time goes
 """
 
 from __future__ import annotations
@@ -101,6 +110,89 @@ def run_loop(learner: Any, seed: int, total: int) -> dict[str, Any]:
         "chunks": result.chunks,
         "first_chunk_s": lines[0]["wall_time"] if lines else None,
     }
+
+
+#: ``--mode profile``'s nested prefixes of one iteration, in order.
+PROFILE_PIECES = ("draw", "render", "forward", "loss", "grad", "step")
+
+
+def profile_iteration(
+    cfg: subgoals.SubgoalConfig, data: subgoals.SubgoalData, seed: int, iterations: int, repeats: int = 3
+) -> dict[str, Any]:
+    """Seconds per iteration of each prefix of :func:`sgd_jax.subgoals.learner._sgd_step` (``PROFILE_PIECES``)."""
+    import functools
+
+    from sgd_jax.subgoals import learner as sg_learner
+    from sgd_jax.subgoals import losses
+    from sgd_jax.subgoals.networks import make_network
+
+    network = make_network(cfg, data.input_shape)
+    optimizer = sg_learner.make_optimizer(cfg)
+    state = jax.jit(functools.partial(sg_learner.init_state, network=network, optimizer=optimizer, cfg=cfg))(
+        jax.random.PRNGKey(seed), data
+    )
+    jnp = jax.numpy
+
+    def total(tree: Any) -> jax.Array:
+        return sum(jnp.sum(x.astype(jnp.float32)) for x in jax.tree.leaves(tree))
+
+    def prefix(piece: str, key: jax.Array, data: subgoals.SubgoalData, st: Any) -> jax.Array:
+        idx = jax.random.choice(key, data.lengths.shape[0], (cfg.batch_size,), replace=False)
+        obs, labels, mask = data.obs[idx], st.labels[idx], data.mask[idx]
+        if piece == "draw":
+            return total(obs) + total(labels) + total(mask)
+        inputs = data.inputs(obs)
+        if piece == "render":
+            return total(inputs) + total(labels) + total(mask)
+        if piece == "forward":
+            return total(network.apply(st.params, inputs))
+        if piece == "loss":
+            return losses.loss_fn(st.params, network, inputs, labels, mask, cfg)[0]
+        return total(jax.grad(lambda p: losses.loss_fn(p, network, inputs, labels, mask, cfg)[0])(st.params))
+
+    def scan_of(piece: str):
+        if piece == "step":
+
+            def run(st, data):
+                st = jax.lax.scan(
+                    lambda c, _: (sg_learner._sgd_step(c, data, network, optimizer, cfg)[0], None),
+                    st,
+                    None,
+                    length=iterations,
+                )[0]
+                return total(st.params)
+
+            return jax.jit(run)
+
+        def run(st, data):
+            def body(carry, _):
+                key, acc = carry
+                key, k = jax.random.split(key)
+                return (key, acc + prefix(piece, k, data, st)), None
+
+            return jax.lax.scan(body, (st.key, jnp.float32(0)), None, length=iterations)[0][1]
+
+        return jax.jit(run)
+
+    out: dict[str, Any] = {"iterations_per_call": iterations, "repeats": repeats, "first_call_s": {}, "ms": {}}
+    for piece in PROFILE_PIECES:
+        fn = scan_of(piece)
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(state, data))
+        out["first_call_s"][piece] = time.perf_counter() - t0
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(state, data))
+            times.append(time.perf_counter() - t0)
+        out["ms"][piece] = 1e3 * statistics.median(times) / iterations
+        log(f"  {piece:<8} {out['ms'][piece]:8.4f} ms an iteration (first call {out['first_call_s'][piece]:.1f} s)")
+    ms = out["ms"]
+    out["pieces_ms"] = {
+        piece: ms[piece] - (ms[PROFILE_PIECES[i - 1]] if i else 0.0) for i, piece in enumerate(PROFILE_PIECES[:-1])
+    }
+    out["pieces_ms"]["optimizer"] = ms["step"] - ms["grad"]
+    return out
 
 
 def summarise(
@@ -202,11 +294,14 @@ def make_case(args: argparse.Namespace, case: str) -> tuple[subgoals.SubgoalConf
     return cfg, subgoals.prepare_data(tset, cfg)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--case", nargs="+", choices=("state", "pixels", "pixel_set"), default=["state", "pixels"])
     p.add_argument("--set", default="sets/ball_maze_mpc", help="pixel_set case: the ball_maze set it learns from")
-    p.add_argument("--mode", nargs="+", choices=("compute", "loop"), default=["compute"])
+    p.add_argument("--mode", nargs="+", choices=("compute", "loop", "profile"), default=["compute"])
+    p.add_argument(
+        "--profile-iterations", type=int, default=500, help="profile mode: iterations per timed call of each prefix"
+    )
     p.add_argument("--n", type=int, default=400, help="state case: trajectories")
     p.add_argument("--min-len", type=int, default=200, help="state case: shortest trajectory")
     p.add_argument("--max-len", type=int, default=1000, help="state case: longest trajectory")
@@ -228,7 +323,9 @@ def main() -> None:
     p.add_argument(
         "--out", default=None, help="JSON path (default benchmarks/results/subgoal_throughput_<backend>[_small].json)"
     )
-    args = p.parse_args()
+    args = p.parse_args(argv)
+    if args.profile_iterations < 1:
+        p.error("--profile-iterations must be >= 1")
     backend = jax.default_backend()
     device = jax.devices()[0]
     log(f"backend {backend}, device {device.device_kind}, jax {jax.__version__}")
@@ -236,6 +333,14 @@ def main() -> None:
     for case in args.case:
         cfg, data = make_case(args, case)
         for mode in args.mode:
+            if mode == "profile":
+                log(f"profile of one {case} iteration (batch {cfg.batch_size}, {args.profile_iterations} a call):")
+                row = {"case": case, "mode": mode, "batch_size": cfg.batch_size, "t_max": int(data.obs.shape[1])}
+                row.update(profile_iteration(cfg, data, args.seed, args.profile_iterations))
+                if data.obs_fn is not None:
+                    row["rendered"] = data.obs_fn.describe()
+                rows.append(row)
+                continue
             learner = subgoals.make_learner(data, cfg)  # fresh jit caches: every mode pays its own compile
             out = drive(learner, args.seed) if mode == "compute" else run_loop(learner, args.seed, cfg.max_iterations)
             row = summarise(case, mode, cfg, data, out)
@@ -253,7 +358,8 @@ def main() -> None:
         "rows": rows,
     }
     cases = "_pixel_set" if "pixel_set" in args.case else ""  # its own file: the synthetic cases' stay as they are
-    default = f"subgoal_throughput_{backend}{cases}{'_small' if args.small else ''}.json"
+    profile = "_profile" if args.mode == ["profile"] else ""
+    default = f"subgoal_throughput_{backend}{cases}{profile}{'_small' if args.small else ''}.json"
     path = Path(args.out) if args.out else Path(__file__).resolve().parent / "results" / default
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")
