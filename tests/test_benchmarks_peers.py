@@ -132,13 +132,7 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     assert c["rollouts_vs_replay"] == pytest.approx(c["replayed_actions"]["median_s"] / c["rollouts"]["median_s"])
     assert result["complete"] and result["sections_done"] == ["parts", "chunk"]
     assert set(result["wall_s"]) == {"build", "parts", "chunk"} and min(result["wall_s"].values()) > 0
-    one = tmp_path / "chunk_only.json"  # one section: only its spans, and it says it is complete
-    with jax.disable_jit(False):
-        assert update_profile.main([*argv, "--sections", "chunk", "--out", str(one)]) == 0
-    only = json.loads(one.read_text())
-    assert "parts" not in only and only["sections_done"] == ["chunk"] and only["complete"]
-    assert only["steady_compiles"] == 0 and set(only["chunk"]) == set(c)
-    stopped = tmp_path / "stopped.json"  # a run stopped in its second section keeps the first, marked incomplete
+    stopped = tmp_path / "stopped.json"  # stopped in its second section: the first is kept, marked incomplete
 
     def stop(*_):
         raise KeyboardInterrupt
@@ -148,7 +142,8 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
         with pytest.raises(KeyboardInterrupt):
             update_profile.main([*argv, "--sections", "chunk", "parts", "--out", str(stopped)])
     kept = json.loads(stopped.read_text())
-    assert kept["sections_done"] == ["chunk"] and not kept["complete"] and "parts" not in kept
+    assert kept["sections"] == ["chunk", "parts"] and kept["sections_done"] == ["chunk"] and not kept["complete"]
+    assert "parts" not in kept and set(kept["chunk"]) == set(c) and kept["steady_compiles"] == 0
     with pytest.raises(SystemExit):  # a section that does not exist is refused by the parser
         update_profile.main([*argv, "--sections", "rollouts", "--out", str(tmp_path / "bad.json")])
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
