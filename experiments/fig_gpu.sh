@@ -12,6 +12,9 @@
 # baselines, subgoals, oncl "ball_maze ant_target"; expert_comp "ball_maze"; ant_maze, 50M env steps a seed, only when
 # named, e.g. FIG_TASKS=ant_maze); extra flags of the runners through FIG_FLAGS (e.g. FIG_FLAGS="--budget ant_target=5000000";
 # a set named there, e.g. FIG_FLAGS="--set ball_maze=experiments/data/ball_maze_mpc48", is used instead of recording one).
+# The curves stop FIG_PLOT_S seconds before the job's end, left for the plots (default 50; 150 with oncl, whose plot
+# rolls out every ball_maze curve's final-ring episodes, 2000 steps each under the mode when it never succeeds: one
+# 440 s job on an H200 ran out of its 50 s there).
 set -u
 HERE=$(cd "$(dirname "$0")" && pwd)
 FIGS=${1:?usage: experiments/fig_gpu.sh FIGURE[,FIGURE...] [SECONDS] [OUT]}; LIMIT=${2:-540}; O=${3:-runs/fig_${FIGS//,/+}}
@@ -70,7 +73,8 @@ for F in $FIGS; do eval "cs=\${curves_$F:-}"; for t in $(for c in $cs; do echo $
   done
 done; done
 wait $pids; lap stages; grep -h "stage .* built\|rror" $O/logs/stage-*.log
-left=$(( END - $(date +%s) - 50 )); pids=""
+PLOT_S=${FIG_PLOT_S:-50}; case " $FIGS " in *" oncl "*) PLOT_S=${FIG_PLOT_S:-150};; esac
+left=$(( END - $(date +%s) - PLOT_S )); pids=""
 for F in $FIGS; do eval "cs=\${curves_$F:-}"; for c in $cs; do
   [ $left -gt 60 ] && { $(run $F) --tasks ${c%%/*} --only $c --time-limit $left > $O/logs/curve-$(tag $F)${c/\//-}.log 2>&1 & pids="$pids $!"; }
 done; done
