@@ -49,6 +49,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -353,7 +354,8 @@ def main(argv: list[str] | None = None) -> None:
         "device_count": jax.device_count(),
         "jax": jax.__version__,
         "python": platform.python_version(),
-        "argv": sys.argv[1:],
+        "argv": sys.argv[1:] if argv is None else argv,
+        "xla_flags": os.environ.get("XLA_FLAGS"),  # a run under other XLA flags says so
         "authors_s_per_iteration": AUTHORS_S_PER_ITERATION,
         "rows": rows,
     }

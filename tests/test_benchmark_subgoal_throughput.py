@@ -16,7 +16,9 @@ def test_profile_times_every_prefix_of_an_iteration(tmp_path):
     out = tmp_path / "profile.json"
     argv = ["--case", "state", "--small", "--mode", "profile", "--profile-iterations", "3", "--out", str(out)]
     subgoal_throughput.main(argv)
-    (row,) = json.loads(out.read_text())["rows"]
+    result = json.loads(out.read_text())
+    assert result["argv"] == argv and "xla_flags" in result
+    (row,) = result["rows"]
     assert row["case"] == "state" and row["mode"] == "profile" and row["iterations_per_call"] == 3
     pieces = subgoal_throughput.PROFILE_PIECES
     assert set(row["ms"]) == set(pieces) and all(row["ms"][p] > 0 for p in pieces)
