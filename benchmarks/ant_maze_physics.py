@@ -389,8 +389,8 @@ def main(argv=None) -> int:
                    "wall contact (`contact_check`; the same on every device)")  # fmt: skip
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
-    if any(k < 1 for k in args.contact_check):
-        p.error("--contact-check values must be >= 1 (0 keeps every contact: nothing to check)")
+    if any(k < 4 for k in args.contact_check):
+        p.error("--contact-check values must be >= 4 (ant_maze's max_wall_contacts: 0 keeps every contact)")
     if args.profile_variants is None:
         args.profile_variants = [v for v in ("brax_ant", "ant_maze") if v in args.variants]
     missing = sorted(set(args.profile_variants) - set(args.variants))

@@ -24,13 +24,15 @@ Three ways to run each (``--mode``): ``compute`` calls the learner's ``init`` / 
 ``should_stop`` directly (what the device does, no disk), ``loop`` runs :func:`sgd_jax.loop.run` in a temporary run
 directory (metrics, TensorBoard, an orbax checkpoint after every chunk: what ``python -m sgd_jax.subgoals`` does),
 and ``profile`` cuts one SGD iteration into nested prefixes, each run ``--profile-iterations`` times in one jitted
-``lax.scan`` (compiled by a first call, then the median of 3 calls; the parameters stay at their initial values):
+``lax.scan`` (compiled by a first call, then the median of 3 calls; the parameters stay at their initial values
+but for ``step``'s, which trains them through the call):
 ``draw`` (B distinct trajectories drawn and their stored observations, labels and masks gathered), ``render`` (+ the
 classifier's inputs made from them: the frames, for ``pixel_set``; nothing for stored inputs), ``forward`` (+ the
 network), ``loss`` (+ CE and CASL), ``grad`` (+ the backward pass) and ``step`` (the learner's whole iteration, Adam
-included). Each prefix ends in a scalar it accumulates, so nothing is dead code; a piece's cost is its prefix less
-the one before (``pieces_ms``), and the pieces say what dominates (XLA fuses across them differently in each
-prefix, so they need not sum to ``step``).
+included). Each prefix ends in a scalar it accumulates (the batch's labels and masks included), so nothing is dead
+code; a piece's cost is its prefix less the one before (``pieces_ms``: they add up to ``step`` by construction).
+XLA fuses each prefix on its own (``render``'s sum may fuse the frames away that ``forward`` must write), so a piece
+can come out low, or negative where noise exceeds it: the pieces say what dominates, not a ledger.
 Every time is wall-clock, with the device synchronised; ``total_s`` includes compilation (reported apart too).
 
 Writes a JSON (``--out``, default ``benchmarks/results/subgoal_throughput_<backend>.json``) with the device name,
@@ -145,11 +147,13 @@ def profile_iteration(
         inputs = data.inputs(obs)
         if piece == "render":
             return total(inputs) + total(labels) + total(mask)
+        gathered = total(labels) + total(mask)  # as in the prefixes before: the same gathers in every prefix
         if piece == "forward":
-            return total(network.apply(st.params, inputs))
+            return total(network.apply(st.params, inputs)) + gathered
         if piece == "loss":
-            return losses.loss_fn(st.params, network, inputs, labels, mask, cfg)[0]
-        return total(jax.grad(lambda p: losses.loss_fn(p, network, inputs, labels, mask, cfg)[0])(st.params))
+            return losses.loss_fn(st.params, network, inputs, labels, mask, cfg)[0] + gathered
+        grads = jax.grad(lambda p: losses.loss_fn(p, network, inputs, labels, mask, cfg)[0])(st.params)
+        return total(grads) + gathered
 
     def scan_of(piece: str):
         if piece == "step":
@@ -160,6 +164,7 @@ def profile_iteration(
                     st,
                     None,
                     length=iterations,
+                    unroll=cfg.scan_unroll,  # as the learner's chunk scans
                 )[0]
                 return total(st.params)
 

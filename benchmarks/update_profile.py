@@ -315,8 +315,9 @@ def _report(result: dict) -> None:
     if "parts" in result:
         log(
             f"dispatch {1e3 * result['parts']['dispatch']['median_s']:.3f} ms; update alone "
-            f"{result['parts']['update']['ms']:.3f} ms; steady compiles {result['steady_compiles']}"
+            f"{result['parts']['update']['ms']:.3f} ms"
         )
+    log(f"steady compiles {result['steady_compiles']} (sections {', '.join(result['sections_done'])})")
     if "chunk" in result:
         c = result["chunk"]
         log(

@@ -305,7 +305,8 @@ class AntMazeConfig(AntConfig):
     were recorded with "planes")."""
     max_wall_contacts: int = 16
     """MJX keeps only this many of the deepest ant-wall contacts per physics step (its `max_contact_points`, per
-    condim group: the 4 foot-floor contacts form their own group and are never dropped); 0 keeps all of them."""
+    condim group: the 4 foot-floor contacts form their own group, never dropped since the value is 0 or >= 4);
+    0 keeps all of them."""
     wall_condim: int = 1
     """Contact dimensionality of ant-wall contacts: 1 = frictionless (1 solver row each), 3 = with friction (4)."""
     max_wall_pairs: int = 0
@@ -330,8 +331,11 @@ class AntMazeConfig(AntConfig):
             raise ValueError(f"start_noise must be in [0, cell_size / 2), got {self.start_noise}")
         if self.wall_collision not in ("planes", "boxes", "capsules"):
             raise ValueError(f"wall_collision must be 'planes', 'boxes' or 'capsules', got {self.wall_collision!r}")
-        if self.max_wall_contacts < 0:
-            raise ValueError(f"max_wall_contacts must be >= 0, got {self.max_wall_contacts}")
+        if self.max_wall_contacts < 0 or 0 < self.max_wall_contacts < 4:
+            raise ValueError(
+                f"max_wall_contacts must be 0 (keep all) or >= 4, got {self.max_wall_contacts}: MJX caps every condim "
+                "group at it, and below 4 it would drop the 4 foot-floor contacts too"
+            )
         if self.max_wall_pairs < 0:
             raise ValueError(f"max_wall_pairs must be >= 0, got {self.max_wall_pairs}")
         if self.max_wall_contacts and self.wall_condim == 3:

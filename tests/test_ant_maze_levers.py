@@ -42,6 +42,10 @@ def test_levers_are_off_by_default_and_checked():
         envs_mjx.make_config("ant_maze", max_wall_pairs=-1)
     with pytest.raises(ValueError, match="capsules"):
         envs_mjx.make_config("ant_maze", wall_collision="capsule")
+    for cap in (-1, 1, 3):  # below 4 the top-k would cut the foot-floor group too
+        with pytest.raises(ValueError, match="max_wall_contacts must be 0 .* or >= 4"):
+            envs_mjx.make_config("ant_maze", max_wall_contacts=cap)
+    assert envs_mjx.make_config("ant_maze", max_wall_contacts=4).max_wall_contacts == 4
 
 
 def test_each_lever_counts_the_pairs_it_claims():
