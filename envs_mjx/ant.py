@@ -101,6 +101,11 @@ class AntConfig:
     """Newton iterations per physics step (brax's mjx setting)."""
     ls_iterations: int = 4
     """Line-search iterations per Newton iteration (brax's mjx setting)."""
+    fuse_static: bool = False
+    """Merge the four jointless hip bodies into the torso at compile time (MuJoCo's `fusestatic`; 14 bodies -> 10,
+    the kinematic tree one level shallower, as brax's MJX ant is built): the same rigid bodies and qpos / qvel
+    layout, but another compiled model than the one the committed experts and sets were recorded in (off by
+    default)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the field of an impossible setting."""
@@ -260,6 +265,7 @@ class AntTarget(_AntTask):
             iterations=config.solver_iterations,
             ls_iterations=config.ls_iterations,
             camera=(config.radius / 2, 0.0, 2.5 * config.radius),
+            fuse_static=config.fuse_static,
         )
         super().__init__(config, model)
         self._success_radius = config.success_radius
@@ -378,6 +384,7 @@ class AntMaze(_AntTask):
             max_contact_points=config.max_wall_contacts,
             max_geom_pairs=config.max_wall_pairs,
             hip_walls=config.hip_wall_contacts,
+            fuse_static=config.fuse_static,
         )
         super().__init__(config, model)
         self.wall_boxes = [

@@ -38,6 +38,7 @@ def build_ant_model(
     max_contact_points: int = -1,
     max_geom_pairs: int = -1,
     hip_walls: bool = True,
+    fuse_static: bool = False,
 ) -> mujoco.MjModel:
     """Compiles the ant (plus optional walls and a visual target) with the solver options MJX will run.
 
@@ -53,6 +54,9 @@ def build_ant_model(
       max_geom_pairs: MJX's pair cull: per collision function other than a plane's, only this many pairs (the
         nearest by bounding-sphere gap) are evaluated; <= 0: every pair (the numeric is removed).
       hip_walls: with walls, whether the four hip segments (`HIP_GEOMS`) collide with them too.
+      fuse_static: MuJoCo's `fusestatic` compiler option: the four jointless hip bodies (`front_left_leg`, ...) are
+        merged into the torso, their geoms kept (14 bodies -> 10, the kinematic tree one level shallower, as brax's
+        MJX ant is built). The same rigid bodies and the same qpos / qvel layout; another compiled model.
 
     MJX reads its `max_contact_points` and `max_geom_pairs` numerics as `numeric_data[id]` (not through
     `numeric_adr`), so those one-number numerics must come first in <custom>, before the 15-number `init_qpos`: the
@@ -60,6 +64,7 @@ def build_ant_model(
     """
     spec = mujoco.MjSpec.from_file(str(ASSET))
     spec.modelname = name
+    spec.compiler.fusestatic = fuse_static
     spec.option.iterations = iterations
     spec.option.ls_iterations = ls_iterations
     for numeric, value in (("max_contact_points", max_contact_points), ("max_geom_pairs", max_geom_pairs)):

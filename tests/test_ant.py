@@ -92,6 +92,31 @@ def dataclasses_frozen_error():
 
 
 @pytest.mark.parametrize("task", TASKS)
+def test_fuse_static_merges_the_hip_bodies_and_keeps_the_physics(task):
+    """`fuse_static`: the 4 jointless hip bodies merged into the torso (10 bodies, as brax's MJX ant), the same
+    geoms, mass and qpos layout, and in C MuJoCo the same trajectory under the same controls to double rounding;
+    off by default (the committed experts' model)."""
+    import mujoco
+
+    plain, fused = envs_mjx.make(task).mj_model, envs_mjx.make(task, fuse_static=True).mj_model
+    assert (plain.nbody, fused.nbody) == (14, 10) and plain.ngeom == fused.ngeom and plain.nq == fused.nq == 15
+    names = [mujoco.mj_id2name(fused, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(fused.nbody)]
+    assert "front_left_leg" not in names and "torso" in names
+    assert math.isclose(plain.body_mass.sum(), fused.body_mass.sum(), rel_tol=1e-12)
+    a, b = mujoco.MjData(plain), mujoco.MjData(fused)
+    rng, contacts = np.random.default_rng(0), []
+    for _ in range(200):  # 2 s of random torques: the ant lands and walks on its feet
+        a.ctrl[:] = b.ctrl[:] = rng.uniform(-1.0, 1.0, 8)
+        mujoco.mj_step(plain, a)
+        mujoco.mj_step(fused, b)
+        contacts.append((a.ncon, b.ncon))
+    assert max(n for n, _ in contacts) >= 4 and all(n == m for n, m in contacts)  # the same contacts throughout
+    np.testing.assert_allclose(b.qpos, a.qpos, atol=1e-9)
+    np.testing.assert_allclose(b.qvel, a.qvel, atol=1e-8)
+    assert not envs_mjx.default_config(task).fuse_static
+
+
+@pytest.mark.parametrize("task", TASKS)
 def test_sizes_and_timestep(task):
     env = envs_mjx.make(task)
     assert env.observation_size == 29  # from jax.eval_shape: no unjitted reset is run
