@@ -122,7 +122,7 @@ PROFILE_PIECES = ("draw", "render", "forward", "loss", "grad", "step")
 def profile_iteration(
     cfg: subgoals.SubgoalConfig, data: subgoals.SubgoalData, seed: int, iterations: int, repeats: int = 3
 ) -> dict[str, Any]:
-    """Seconds per iteration of each prefix of :func:`sgd_jax.subgoals.learner._sgd_step` (``PROFILE_PIECES``)."""
+    """Seconds per iteration of each prefix of :func:`sgd_jax.subgoals.learner.sgd_step` (``PROFILE_PIECES``)."""
     import functools
 
     from sgd_jax.subgoals import learner as sg_learner
@@ -160,7 +160,7 @@ def profile_iteration(
 
             def run(st, data):
                 st = jax.lax.scan(
-                    lambda c, _: (sg_learner._sgd_step(c, data, network, optimizer, cfg)[0], None),
+                    lambda c, _: (sg_learner.sgd_step(c, data, network, optimizer, cfg)[0], None),
                     st,
                     None,
                     length=iterations,

@@ -27,7 +27,7 @@ from sgd_jax.subgoals.networks import SubgoalNet, make_network
 from sgd_jax.subgoals.state import RelabelHistory, SubgoalData, SubgoalState
 from sgd_jax.subgoals.training import host_loop_chunk, l2_adam, uses_host_loop
 
-__all__ = ["history_records", "init_state", "make_learner", "make_optimizer", "train_chunk"]
+__all__ = ["history_records", "init_state", "make_learner", "make_optimizer", "sgd_step", "train_chunk"]
 
 
 def make_optimizer(cfg: SubgoalConfig) -> optax.GradientTransformation:
@@ -35,7 +35,7 @@ def make_optimizer(cfg: SubgoalConfig) -> optax.GradientTransformation:
     return l2_adam(cfg.learning_rate, cfg.weight_decay)
 
 
-def _sgd_step(
+def sgd_step(
     state: SubgoalState,
     data: SubgoalData,
     network: SubgoalNet,
@@ -64,7 +64,7 @@ def train_chunk(
     """``cfg.iterations_per_chunk`` SGD iterations in a ``lax.scan``; metrics are ``[K]`` per iteration."""
 
     def body(carry: SubgoalState, _: None) -> tuple[SubgoalState, dict[str, jax.Array]]:
-        return _sgd_step(carry, data, network, optimizer, cfg)
+        return sgd_step(carry, data, network, optimizer, cfg)
 
     return jax.lax.scan(body, state, None, length=cfg.iterations_per_chunk, unroll=cfg.scan_unroll)
 
@@ -99,7 +99,7 @@ def _compiled(network: SubgoalNet, cfg: SubgoalConfig) -> tuple[Any, Any, Any]:
     optimizer = make_optimizer(cfg)
     init_jit = jax.jit(functools.partial(init_state, network=network, optimizer=optimizer, cfg=cfg))
     if uses_host_loop(cfg.host_loop, network.conv):
-        step_jit = jax.jit(functools.partial(_sgd_step, network=network, optimizer=optimizer, cfg=cfg))
+        step_jit = jax.jit(functools.partial(sgd_step, network=network, optimizer=optimizer, cfg=cfg))
         chunk_jit = host_loop_chunk(step_jit, cfg.iterations_per_chunk)
     else:
         chunk_jit = jax.jit(functools.partial(train_chunk, network=network, optimizer=optimizer, cfg=cfg))
