@@ -33,7 +33,10 @@ included). Each prefix ends in a scalar it accumulates (the batch's labels and m
 code; a piece's cost is its prefix less the one before (``pieces_ms``: they add up to ``step`` by construction).
 XLA fuses each prefix on its own (``render``'s sum may fuse the frames away that ``forward`` must write), so a piece
 can come out low, or negative where noise exceeds it: the pieces say what dominates, not a ledger.
-Every time is wall-clock, with the device synchronised; ``total_s`` includes compilation (reported apart too).
+``--space-to-depth on`` runs the image cases' strided convolutions in their space-to-depth form
+(``SubgoalConfig.space_to_depth``: the same model and parameters, another program), ``both`` each way in turn in
+the same process (rows say ``space_to_depth``). Every time is wall-clock, with the device synchronised;
+``total_s`` includes compilation (reported apart too).
 
 Writes a JSON (``--out``, default ``benchmarks/results/subgoal_throughput_<backend>.json``) with the device name,
 and prints a summary to stderr::
@@ -43,6 +46,7 @@ and prints a summary to stderr::
     python benchmarks/subgoal_throughput.py --small                           # a CPU-sized smoke run
     python benchmarks/subgoal_throughput.py --case pixel_set                  # the 400 MPC trajectories' frames
     python benchmarks/subgoal_throughput.py --case pixel_set --mode profile   # where one iteration's time goes
+    python benchmarks/subgoal_throughput.py --case pixel_set --space-to-depth both  # the two conv programs
 """
 
 from __future__ import annotations
@@ -325,6 +329,13 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="CPU-sized: state 40 short trajectories and a 4.6k-iteration schedule; pixel_set 8 trajectories, 120",
     )
+    p.add_argument(
+        "--space-to-depth",
+        choices=("off", "on", "both"),
+        default="off",
+        help="the image cases' conv net: strided convolutions as given (off), in their space-to-depth form (on, "
+        "SubgoalConfig.space_to_depth: the same model), or each in turn, side by side (both)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--out", default=None, help="JSON path (default benchmarks/results/subgoal_throughput_<backend>[_small].json)"
@@ -336,22 +347,31 @@ def main(argv: list[str] | None = None) -> None:
     device = jax.devices()[0]
     log(f"backend {backend}, device {device.device_kind}, jax {jax.__version__}")
     rows = []
+    s2d_values = {"off": (False,), "on": (True,), "both": (False, True)}[args.space_to_depth]
     for case in args.case:
-        cfg, data = make_case(args, case)
-        for mode in args.mode:
-            if mode == "profile":
-                log(f"profile of one {case} iteration (batch {cfg.batch_size}, {args.profile_iterations} a call):")
-                row = {"case": case, "mode": mode, "batch_size": cfg.batch_size, "t_max": int(data.obs.shape[1])}
-                row.update(profile_iteration(cfg, data, args.seed, args.profile_iterations))
-                if data.obs_fn is not None:
-                    row["rendered"] = data.obs_fn.describe()
+        base_cfg, data = make_case(args, case)
+        for s2d in s2d_values if case != "state" else (False,):  # the conv net's program; states take the MLP
+            cfg = dataclasses.replace(base_cfg, space_to_depth=s2d)
+            for mode in args.mode:
+                tag = {"space_to_depth": s2d} if case != "state" else {}
+                if mode == "profile":
+                    log(f"profile of one {case} iteration (batch {cfg.batch_size}, {args.profile_iterations} a call"
+                        f"{', space-to-depth convolutions' if s2d else ''}):")  # fmt: skip
+                    row = {"case": case, "mode": mode, **tag, "batch_size": cfg.batch_size,
+                           "t_max": int(data.obs.shape[1])}  # fmt: skip
+                    row.update(profile_iteration(cfg, data, args.seed, args.profile_iterations))
+                    if data.obs_fn is not None:
+                        row["rendered"] = data.obs_fn.describe()
+                    rows.append(row)
+                    continue
+                learner = subgoals.make_learner(data, cfg)  # fresh jit caches: every mode pays its own compile
+                if mode == "compute":
+                    out = drive(learner, args.seed)
+                else:
+                    out = run_loop(learner, args.seed, cfg.max_iterations)
+                row = {**tag, **summarise(case, mode, cfg, data, out)}
                 rows.append(row)
-                continue
-            learner = subgoals.make_learner(data, cfg)  # fresh jit caches: every mode pays its own compile
-            out = drive(learner, args.seed) if mode == "compute" else run_loop(learner, args.seed, cfg.max_iterations)
-            row = summarise(case, mode, cfg, data, out)
-            rows.append(row)
-            log(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}))
+                log(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}))
     result = {
         "benchmark": "subgoal_throughput",
         "backend": backend,

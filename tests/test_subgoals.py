@@ -178,6 +178,52 @@ def test_networks_are_bias_free_with_the_authors_shapes():
     assert shapes == sorted([(8, 8, 3, 16), (4, 4, 16, 32), (2592, 256), (256, 4)])
 
 
+def _numpy_strided_conv(x: np.ndarray, kernel: np.ndarray, stride: int) -> np.ndarray:
+    """The VALID convolution ``[N, H, W, C] * [k, k, C, F]`` at ``stride``, as loops over the output pixels."""
+    n, h, w, _ = x.shape
+    k = kernel.shape[0]
+    oh, ow = (h - k) // stride + 1, (w - k) // stride + 1
+    out = np.zeros((n, oh, ow, kernel.shape[3]))
+    for i in range(oh):
+        for j in range(ow):
+            patch = x[:, i * stride : i * stride + k, j * stride : j * stride + k, :]
+            out[:, i, j] = np.einsum("nabc,abcf->nf", patch, kernel)
+    return out
+
+
+def test_space_to_depth_is_the_same_convolution_and_the_same_model():
+    from sgd_jax.subgoals import networks
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1, (2, 20, 24, 3)).astype(np.float32)
+    for k, s in ((8, 4), (4, 2)):
+        kernel = rng.normal(size=(k, k, 3, 5)).astype(np.float32)
+        got = np.asarray(networks.space_to_depth_conv(jnp.asarray(x), jnp.asarray(kernel), s))
+        np.testing.assert_allclose(got, _numpy_strided_conv(x.astype(np.float64), kernel, s), rtol=1e-4, atol=1e-4)
+    assert not networks.space_to_depth_applies((21, 20), 8, 4) and not networks.space_to_depth_applies((20, 20), 3, 3)
+    with pytest.raises(ValueError, match="space-to-depth"):
+        networks.space_to_depth_conv(jnp.zeros((1, 21, 20, 3)), jnp.zeros((8, 8, 3, 4)), 4)
+    # the torso: same parameter names, shapes and init, the same outputs and gradients (20 x 20: both layers apply)
+    frames = jnp.asarray(rng.integers(0, 256, (3, 20, 20, 3)), jnp.float32)
+    plain, blocks = sg.SubgoalNet(4, conv=True, conv_fc=8), sg.SubgoalNet(4, conv=True, conv_fc=8, space_to_depth=True)
+    params = plain.init(jax.random.PRNGKey(0), frames)
+    same = jax.tree.map(np.array_equal, params, blocks.init(jax.random.PRNGKey(0), frames))
+    assert all(jax.tree.leaves(same))
+    for a, b in zip(plain.apply(params, frames), blocks.apply(params, frames), strict=True):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-5, atol=1e-6)
+
+    def grads(net):
+        return jax.grad(lambda p: jnp.sum(net.apply(p, frames)[0] ** 2))(params)
+
+    for a, b in zip(jax.tree.leaves(grads(plain)), jax.tree.leaves(grads(blocks)), strict=True):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-6)
+    cfg = sg.SubgoalConfig(n_goals=4, space_to_depth=True)
+    assert sg.make_network(cfg, (84, 84, 3)).space_to_depth
+    from sgd_jax.subgoals import svdd
+
+    assert svdd.make_network(svdd.SVDDConfig(space_to_depth=True), (84, 84, 3)).space_to_depth
+
+
 def test_optimizer_is_pytorch_adam_with_l2_weight_decay():
     cfg = sg.SubgoalConfig(learning_rate=0.1, weight_decay=0.5)
     opt = sg.make_optimizer(cfg)

@@ -83,6 +83,8 @@ class SVDDConfig:
       network: ``"auto"`` (MLP for ``[obs_dim]`` states, conv net for ``[H, W, C]`` images), ``"mlp"`` or ``"conv"``.
       hidden: the MLP's hidden widths (bias-free, ReLU).
       conv_fc: the conv torso's fully connected width.
+      space_to_depth: the conv torso's strided convolutions in their space-to-depth form (the same model, another
+        program; :class:`sgd_jax.subgoals.networks.ConvTorso`).
       rep_dim: m, the output dimension of f_psi (and of c).
       batch_size: states per SGD iteration (drawn uniformly with replacement).
       learning_rate: Adam's step size.
@@ -100,6 +102,7 @@ class SVDDConfig:
     network: str = "auto"
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
+    space_to_depth: bool = False
     rep_dim: int = 32
     batch_size: int = 512
     learning_rate: float = 1e-4
@@ -146,11 +149,12 @@ class SVDDNet(nn.Module):
     conv: bool = False
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
+    space_to_depth: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
         if self.conv:
-            x, init = ConvTorso(self.conv_fc)(obs), nn.initializers.xavier_uniform()
+            x, init = ConvTorso(self.conv_fc, self.space_to_depth)(obs), nn.initializers.xavier_uniform()
         else:
             x, init = MLPTorso(self.hidden)(obs), normalized_gaussian()
         return nn.Dense(self.rep_dim, use_bias=False, kernel_init=init)(x)
@@ -159,7 +163,7 @@ class SVDDNet(nn.Module):
 def make_network(cfg: SVDDConfig, obs_shape: Sequence[int]) -> SVDDNet:
     """f_psi for per-step observations of shape ``obs_shape``."""
     conv = is_image(obs_shape, cfg.network)
-    return SVDDNet(cfg.rep_dim, conv=conv, hidden=cfg.hidden, conv_fc=cfg.conv_fc)
+    return SVDDNet(cfg.rep_dim, conv=conv, hidden=cfg.hidden, conv_fc=cfg.conv_fc, space_to_depth=cfg.space_to_depth)
 
 
 @struct.dataclass
