@@ -34,8 +34,9 @@ code; a piece's cost is its prefix less the one before (``pieces_ms``: they add 
 XLA fuses each prefix on its own (``render``'s sum may fuse the frames away that ``forward`` must write), so a piece
 can come out low, or negative where noise exceeds it: the pieces say what dominates, not a ledger.
 ``--space-to-depth on`` runs the image cases' strided convolutions in their space-to-depth form
-(``SubgoalConfig.space_to_depth``: the same model and parameters, another program), ``both`` each way in turn in
-the same process (rows say ``space_to_depth``). Every time is wall-clock, with the device synchronised;
+(``SubgoalConfig.space_to_depth``: the same model and parameters, another program), ``off`` as given, ``both`` each
+way in turn in the same process (rows say which), ``auto`` (the default) as the learner's default does: on but on
+the CPU. Every time is wall-clock, with the device synchronised;
 ``total_s`` includes compilation (reported apart too).
 
 Writes a JSON (``--out``, default ``benchmarks/results/subgoal_throughput_<backend>.json``) with the device name,
@@ -69,6 +70,7 @@ import numpy as np
 
 from sgd_jax import subgoals
 from sgd_jax.data import synthetic
+from sgd_jax.subgoals.networks import uses_space_to_depth
 
 AUTHORS_S_PER_ITERATION = 0.11  # REFERENCE.md: the authors' PyTorch code on one H100
 
@@ -331,10 +333,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument(
         "--space-to-depth",
-        choices=("off", "on", "both"),
-        default="off",
+        choices=("auto", "off", "on", "both"),
+        default="auto",
         help="the image cases' conv net: strided convolutions as given (off), in their space-to-depth form (on, "
-        "SubgoalConfig.space_to_depth: the same model), or each in turn, side by side (both)",
+        "SubgoalConfig.space_to_depth: the same model), each in turn, side by side (both), or the default's choice "
+        "(auto: on but on the CPU)",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
@@ -347,16 +350,16 @@ def main(argv: list[str] | None = None) -> None:
     device = jax.devices()[0]
     log(f"backend {backend}, device {device.device_kind}, jax {jax.__version__}")
     rows = []
-    s2d_values = {"off": (False,), "on": (True,), "both": (False, True)}[args.space_to_depth]
+    s2d_values = {"auto": (None,), "off": (False,), "on": (True,), "both": (False, True)}[args.space_to_depth]
     for case in args.case:
         base_cfg, data = make_case(args, case)
         for s2d in s2d_values if case != "state" else (False,):  # the conv net's program; states take the MLP
             cfg = dataclasses.replace(base_cfg, space_to_depth=s2d)
             for mode in args.mode:
-                tag = {"space_to_depth": s2d} if case != "state" else {}
+                tag = {"space_to_depth": uses_space_to_depth(s2d)} if case != "state" else {}
                 if mode == "profile":
                     log(f"profile of one {case} iteration (batch {cfg.batch_size}, {args.profile_iterations} a call"
-                        f"{', space-to-depth convolutions' if s2d else ''}):")  # fmt: skip
+                        f"{', space-to-depth convolutions' if uses_space_to_depth(s2d) else ''}):")  # fmt: skip
                     row = {"case": case, "mode": mode, **tag, "batch_size": cfg.batch_size,
                            "t_max": int(data.obs.shape[1])}  # fmt: skip
                     row.update(profile_iteration(cfg, data, args.seed, args.profile_iterations))

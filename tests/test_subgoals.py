@@ -219,6 +219,8 @@ def test_space_to_depth_is_the_same_convolution_and_the_same_model():
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-6)
     cfg = sg.SubgoalConfig(n_goals=4, space_to_depth=True)
     assert sg.make_network(cfg, (84, 84, 3)).space_to_depth
+    assert not sg.make_network(sg.SubgoalConfig(n_goals=4), (84, 84, 3)).space_to_depth  # None: off on the CPU
+    assert networks.uses_space_to_depth(None) == (jax.default_backend() != "cpu")
     from sgd_jax.subgoals import svdd
 
     assert svdd.make_network(svdd.SVDDConfig(space_to_depth=True), (84, 84, 3)).space_to_depth

@@ -27,6 +27,7 @@ class SubgoalConfig:
       conv_fc: the conv net's fully connected feature width (after conv 16 8x8/4, conv 32 4x4/2).
       space_to_depth: run the conv net's strided convolutions in their space-to-depth form
         (:func:`sgd_jax.subgoals.networks.space_to_depth_conv`): the same model and parameters, another program.
+        None: on every backend but the CPU, where it is slower (:func:`sgd_jax.subgoals.networks.uses_space_to_depth`).
       batch_size: B, trajectories per SGD iteration (>= 2: CASL compares pairs).
       learning_rate: Adam's step size.
       weight_decay: L2 coefficient added to the gradients, PyTorch ``Adam(weight_decay)`` semantics.
@@ -54,7 +55,7 @@ class SubgoalConfig:
     network: str = "auto"
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
-    space_to_depth: bool = False
+    space_to_depth: bool | None = None
     bias: bool = False
     standardize: bool = False
     batch_size: int = 10

@@ -35,6 +35,7 @@ __all__ = [
     "space_to_depth_applies",
     "space_to_depth_conv",
     "standardize",
+    "uses_space_to_depth",
 ]
 
 
@@ -81,6 +82,13 @@ def space_to_depth_applies(size: tuple[int, int], kernel: int, stride: int) -> b
     """Whether a ``kernel`` x ``kernel`` / ``stride`` VALID convolution of ``size`` (H, W) images can run as its
     space-to-depth form (:func:`space_to_depth_conv`): a stride above 1 dividing the kernel and both sides."""
     return stride > 1 and kernel % stride == 0 and all(d % stride == 0 for d in size)
+
+
+def uses_space_to_depth(space_to_depth: bool | None) -> bool:
+    """Whether the conv torsos run :func:`space_to_depth_conv`: ``space_to_depth``, or if None, on every backend but
+    the CPU (an H200, the real pixel ball_maze set: 0.865 -> 0.590 ms a sub-goal iteration; the 2-core CPU: 3.9 ->
+    5.2 s; ``benchmarks/README.md``)."""
+    return jax.default_backend() != "cpu" if space_to_depth is None else bool(space_to_depth)
 
 
 def space_to_depth_conv(x: jax.Array, kernel: jax.Array, stride: int) -> jax.Array:
@@ -204,7 +212,7 @@ def make_network(cfg: SubgoalConfig, obs_shape: Sequence[int]) -> SubgoalNet:
         hidden=cfg.hidden,
         conv_fc=cfg.conv_fc,
         bias=cfg.bias and not conv,
-        space_to_depth=cfg.space_to_depth,
+        space_to_depth=uses_space_to_depth(cfg.space_to_depth),
     )
 
 

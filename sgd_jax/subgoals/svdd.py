@@ -52,7 +52,7 @@ from sgd_jax import loop
 from sgd_jax.core import config as core_config
 from sgd_jax.core.keys import raw_key
 from sgd_jax.data.observations import ObsTransform
-from sgd_jax.subgoals.networks import ConvTorso, MLPTorso, is_image, normalized_gaussian
+from sgd_jax.subgoals.networks import ConvTorso, MLPTorso, is_image, normalized_gaussian, uses_space_to_depth
 from sgd_jax.subgoals.training import host_loop_chunk, l2_adam, uses_host_loop
 
 __all__ = [
@@ -84,7 +84,8 @@ class SVDDConfig:
       hidden: the MLP's hidden widths (bias-free, ReLU).
       conv_fc: the conv torso's fully connected width.
       space_to_depth: the conv torso's strided convolutions in their space-to-depth form (the same model, another
-        program; :class:`sgd_jax.subgoals.networks.ConvTorso`).
+        program; :class:`sgd_jax.subgoals.networks.ConvTorso`); None: on every backend but the CPU
+        (:func:`sgd_jax.subgoals.networks.uses_space_to_depth`).
       rep_dim: m, the output dimension of f_psi (and of c).
       batch_size: states per SGD iteration (drawn uniformly with replacement).
       learning_rate: Adam's step size.
@@ -102,7 +103,7 @@ class SVDDConfig:
     network: str = "auto"
     hidden: tuple[int, ...] = (200, 200, 128)
     conv_fc: int = 256
-    space_to_depth: bool = False
+    space_to_depth: bool | None = None
     rep_dim: int = 32
     batch_size: int = 512
     learning_rate: float = 1e-4
@@ -163,7 +164,8 @@ class SVDDNet(nn.Module):
 def make_network(cfg: SVDDConfig, obs_shape: Sequence[int]) -> SVDDNet:
     """f_psi for per-step observations of shape ``obs_shape``."""
     conv = is_image(obs_shape, cfg.network)
-    return SVDDNet(cfg.rep_dim, conv=conv, hidden=cfg.hidden, conv_fc=cfg.conv_fc, space_to_depth=cfg.space_to_depth)
+    s2d = uses_space_to_depth(cfg.space_to_depth)
+    return SVDDNet(cfg.rep_dim, conv=conv, hidden=cfg.hidden, conv_fc=cfg.conv_fc, space_to_depth=s2d)
 
 
 @struct.dataclass
