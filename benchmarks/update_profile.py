@@ -28,7 +28,9 @@ rollouts on the chunk's seeds axis of 1 (`rollouts_on_seed_axis`: the chunk vmap
 the wrapped env alone under random actions for the same env steps (`raw_env`, `train_throughput.py`'s `raw`) and
 replaying the actions the rollouts took (`replayed_actions`: the physics of the policy's actions without its
 forward, sampling and transition record; `rollouts_vs_replay` is the acting's own cost, `replay_vs_raw` what the
-actions do to the physics), so
+actions do to the physics) and the policy alone on the observations the rollouts saw (`policy_on_recorded_obs`:
+its forward and a sample at each step, in a scan as the rollouts run them, no env: how much of the acting's cost
+is the policy's), so
 `chunk_vs_raw` is the loop's chunk against the env in one run. Parts overlap (`loss` contains `forward`
 and `advantages`, `grad` contains `loss`, `update` contains every part but `reward`): they say what dominates, not
 a sum. Compile events are counted per part (`_common.CompileLog`; each part is jitted afresh, so its first call
@@ -85,7 +87,7 @@ PARTS = (
 #: The script's sections (`--sections`: these, in the order given).
 SECTIONS = ("parts", "chunk")
 #: The chunk's spans, each timed with its compile events.
-CHUNK_SPANS = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env", "replayed_actions")
+CHUNK_SPANS = ("chunk", "rollouts", "rollouts_on_seed_axis", "raw_env", "replayed_actions", "policy_on_recorded_obs")
 
 
 def log(*args) -> None:
@@ -190,14 +192,31 @@ def _floor(fn, args: tuple):
 
 
 def _rollout_actions(state, key, *, fns, updates):
-    """The actions `_rollout_chunk(state, key)` takes, `[updates * unroll, B, ...]` in time order."""
+    """The actions `_rollout_chunk(state, key)` takes and the observations it acts on, each `[updates * unroll, B,
+    ...]` in time order."""
 
     def body(carry, k):
         carry, tr, _ = train.rollout(carry, k, static=fns.static)
-        return carry, tr.action
+        return carry, (tr.action, tr.obs)
 
-    _, actions = jax.lax.scan(body, state, jax.random.split(key, updates))
-    return actions.reshape((-1, *actions.shape[2:]))
+    _, (actions, obs) = jax.lax.scan(body, state, jax.random.split(key, updates))
+    return actions.reshape((-1, *actions.shape[2:])), obs.reshape((-1, *obs.shape[2:]))
+
+
+def _policy_on(params, obs_stats, obs, key, *, fns):
+    """The rollouts' acting without the env: the policy's forward (normalised) and a sample from it at each of the
+    recorded observations `[steps, B, ...]`, one step after the other in a `lax.scan` as the rollouts run them
+    (a key split per step, as `train.rollout` does); returns a sum of the actions, so none is dead code."""
+    static = fns.static
+
+    def body(total, step):
+        o, k = step
+        output = a2c.forward(static.network, params, obs_stats, o, static.cfg.a2c)
+        action, _ = output.dist.sample(k)
+        return total + jnp.sum(action.astype(jnp.float32)), None
+
+    keys = jax.random.split(key, obs.shape[0])
+    return jax.lax.scan(body, jnp.float32(0), (obs, keys))[0]
 
 
 def _replay(env_state, actions, *, env):
@@ -240,9 +259,12 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
     raw_part = time_part(raw, ((one.env_state, jax.random.PRNGKey(4)),), repeats)
     # the env alone from the same state stepped with the actions the rollouts took (same key): the physics of the
     # policy's actions without the policy's forward, sampling and transition record
-    actions = jax.jit(functools.partial(_rollout_actions, fns=fns, updates=updates))(one, jax.random.PRNGKey(3))
+    actions, obs = jax.jit(functools.partial(_rollout_actions, fns=fns, updates=updates))(one, jax.random.PRNGKey(3))
     replay = jax.jit(functools.partial(_replay, env=fns.static.env))
     replay_part = time_part(replay, (one.env_state, actions), repeats)
+    # and the acting without the env: the policy's forward and sampling on the observations the rollouts saw
+    policy = jax.jit(functools.partial(_policy_on, fns=fns))
+    policy_part = time_part(policy, (one.params, one.obs_stats, obs, jax.random.PRNGKey(5)), repeats)
     per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / updates
     return {
         "chunk": chunk,
@@ -250,6 +272,7 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
         "rollouts_on_seed_axis": seeds_roll,
         "raw_env": raw_part,
         "replayed_actions": replay_part,
+        "policy_on_recorded_obs": policy_part,
         "rollouts_vs_raw": raw_part["median_s"] / roll["median_s"],
         "replay_vs_raw": raw_part["median_s"] / replay_part["median_s"],
         "rollouts_vs_replay": replay_part["median_s"] / roll["median_s"],
@@ -353,7 +376,8 @@ def _report(result: dict) -> None:
             f"seconds a chunk's worth of env steps: raw env {c['raw_env']['median_s']:.4f}, rollouts "
             f"{c['rollouts']['median_s']:.4f}, the env replaying their actions "
             f"{c['replayed_actions']['median_s']:.4f}, rollouts on the seed axis "
-            f"{c['rollouts_on_seed_axis']['median_s']:.4f}, chunk {c['chunk']['median_s']:.4f} (chunk / raw rate "
+            f"{c['rollouts_on_seed_axis']['median_s']:.4f}, the policy alone on their observations "
+            f"{c['policy_on_recorded_obs']['median_s']:.4f}, chunk {c['chunk']['median_s']:.4f} (chunk / raw rate "
             f"{c['chunk_vs_raw']:.3f})"
         )
     for name in [n for n in PARTS if n in result.get("parts", {})]:

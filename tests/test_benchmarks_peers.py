@@ -127,7 +127,7 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     assert result["steady_compiles"] == 0 and result["chunk"]["chunk"]["compiles"]["first_call"]["backend_compiles"]
     assert result["chunk"]["updates_per_chunk"] == 2 and result["num_envs"] == 4 and result["device"]
     c = result["chunk"]  # the env alone and the rollouts on the seed axis, timed beside the chunk on the same card
-    for name in ("rollouts_on_seed_axis", "raw_env", "replayed_actions"):
+    for name in ("rollouts_on_seed_axis", "raw_env", "replayed_actions", "policy_on_recorded_obs"):
         assert c[name]["repeats"] == 3 and c[name]["compiles"]["timed_calls"]["backend_compiles"] == 0
     assert c["rollouts_vs_replay"] == pytest.approx(c["replayed_actions"]["median_s"] / c["rollouts"]["median_s"])
     assert result["complete"] and result["sections_done"] == ["parts", "chunk"]
@@ -163,7 +163,9 @@ def test_update_profile_replay_steps_the_env_the_rollouts_stepped():
     fns, _ = train.build(cfg)
     one = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))
     key = jax.random.PRNGKey(3)
-    actions = jax.jit(functools.partial(update_profile._rollout_actions, fns=fns, updates=2))(one, key)
+    actions, obs = jax.jit(functools.partial(update_profile._rollout_actions, fns=fns, updates=2))(one, key)
+    assert obs.shape == (2 * 3, 4, 2)  # what the policy saw at each of those steps (point_mass: x, y)
+    np.testing.assert_array_equal(np.asarray(obs[0]), np.asarray(one.env_state.obs))
     replayed = jax.jit(functools.partial(update_profile._replay, env=fns.static.env))(one.env_state, actions)
     rolled = jax.jit(functools.partial(train_throughput._rollout_chunk, fns=fns, updates=2))(one, key).env_state
     assert actions.shape[:2] == (2 * 3, 4)
