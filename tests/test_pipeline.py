@@ -27,6 +27,14 @@ def _fake(calls):
     return build
 
 
+def test_a_subgoal_stage_key_leaves_out_what_gives_the_same_model():
+    """`space_to_depth` (the conv program, not the model) is not in the resolved configs a stage key covers: the
+    stages built before it existed keep their keys."""
+    resolved = stages._resolved("subgoals", {"preset": "tiny", "n_goals": 4})
+    assert "space_to_depth" not in resolved["subgoals"] and "space_to_depth" not in resolved["svdd"]
+    assert resolved["subgoals"]["n_goals"] == 4 and "conv_fc" in resolved["subgoals"]
+
+
 def test_stage_key_is_canonical_and_names_set_and_settings():
     a = stages.stage_key("bc", {"task": "t", "env": {"b": 1, "a": (1, 2)}}, "f1")
     assert a == stages.stage_key("bc", {"env": {"a": [1, 2], "b": 1}, "task": "t"}, "f1")  # key order, tuples

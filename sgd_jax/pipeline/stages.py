@@ -109,6 +109,11 @@ def _subgoals(
     return out["scores"]
 
 
+#: Config fields that change how a model is computed, not the model (:attr:`SubgoalConfig.space_to_depth`): left
+#: out of the resolved configs a stage's key covers, so that the stages built before they existed keep their keys.
+_SAME_MODEL = ("space_to_depth",)
+
+
 def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
     """What a stage's settings expand to (the presets' full configs), so that a preset whose values change makes
     another stage rather than reusing one built under the old values."""
@@ -118,7 +123,11 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
 
         cfg = SubgoalConfig.preset(s["preset"], n_goals=int(s["n_goals"]), **dict(s.get("subgoals", {})))
         sv = None if s.get("svdd") is False else svdd.SVDDConfig.preset(s["preset"], **dict(s.get("svdd") or {}))
-        return {"subgoals": dataclasses.asdict(cfg), "svdd": None if sv is None else dataclasses.asdict(sv)}
+
+        def model(config: Any) -> dict:  # the program's choices that give the same model do not name the stage
+            return {k: v for k, v in dataclasses.asdict(config).items() if k not in _SAME_MODEL}
+
+        return {"subgoals": model(cfg), "svdd": None if sv is None else model(sv)}
     from sgd_jax import train
 
     run = train.make_config(
