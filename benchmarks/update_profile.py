@@ -6,15 +6,12 @@ update (`sgd_jax.agents.a2c.update`); the parts, in order:
 * `stats`: the running observation statistics updated with the unroll's observations (`update_stats`);
 * `reward`: the method's reward on the unroll (`static.reward_fn`; the dense method's is a lookup, a sub-goal
   method's runs its classifier and Deep SVDD);
-* `forward`: the network on `obs` (policy and value) and V(s'_t) as the loss makes it, normalised;
+* `forward`: the network on `obs` (policy and value) and the value on `next_obs`, normalised (`forward` twice);
 * `advantages`: GAE / n-step returns by the reverse `lax.scan` (`compute_advantages`);
 * `loss`: the whole loss, forward included (`a2c.loss`);
 * `grad`: its gradient (`jax.grad` of the loss: forward + backward);
 * `optimizer`: clipping + Adam / RMSProp on a given gradient and applying it (`optimizer.update`, `apply_updates`);
-* `update`: `a2c.update`, statistics first, as the chunk calls it;
-* `grad_next_obs_forward`, `update_next_obs_forward`: `grad` and `update` with the network run on all of
-  `next_obs` for V(s'_t) (the batch not marked `contiguous`), as the loss did before it read V(s_{t+1}) from its
-  own pass on `obs` (`a2c.losses.bootstrap_values`): the same loss, side by side.
+* `update`: `a2c.update`, statistics first, as the chunk calls it.
 
 Each part is one jitted function called back to back on the same inputs (one seed, the unroll of a real rollout
 from the setup's initial state; `stats` only where the update runs it: float observations, `normalize_observations`
@@ -72,18 +69,7 @@ from sgd_jax.agents import a2c  # noqa: E402
 from sgd_jax.train.steps import newest_frames, unroll_batch  # noqa: E402
 
 #: The update's parts, in the order they are timed and reported.
-PARTS = (
-    "stats",
-    "reward",
-    "forward",
-    "advantages",
-    "loss",
-    "grad",
-    "optimizer",
-    "update",
-    "grad_next_obs_forward",
-    "update_next_obs_forward",
-)
+PARTS = ("stats", "reward", "forward", "advantages", "loss", "grad", "optimizer", "update")
 #: The script's sections (`--sections`: these, in the order given).
 SECTIONS = ("parts", "chunk")
 #: The chunk's spans, each timed with its compile events.
@@ -136,16 +122,11 @@ def profile_update(fns: train.TrainFns, reward_params: Any, repeats: int) -> dic
     learned = a2c.Learned(params=params, opt_state=state.opt_state, obs_stats=stats)
     loss = functools.partial(a2c.loss, network=network, cfg=cfg)
 
-    def forward(p, s, b):  # as the loss makes them: V(s'_t) from the values on obs where the unroll allows
+    def forward(p, s, b):
         out = a2c.forward(network, p, s, b.obs, cfg)
-        if b.contiguous:
-            next_values = a2c.losses.bootstrap_values(network, p, s, b, out.value, cfg)
-        else:
-            next_values = a2c.forward(network, p, s, b.next_obs, cfg).value
-        return out.value, out.dist.log_prob(b.raw_action), next_values
+        return out.value, out.dist.log_prob(b.raw_action), a2c.forward(network, p, s, b.next_obs, cfg).value
 
     values, _, next_values = jax.jit(forward)(params, stats, batch)
-    plain = batch.replace(contiguous=False)
     grads = jax.jit(jax.grad(loss, has_aux=True))(params, stats, batch, key)[0]
 
     def optimizer_step(g, opt_state, p):
@@ -164,12 +145,6 @@ def profile_update(fns: train.TrainFns, reward_params: Any, repeats: int) -> dic
         "update": (
             functools.partial(a2c.update, network=network, optimizer=optimizer, cfg=cfg),
             (learned, batch, key),
-        ),
-        # the same, with the network on all of next_obs (the loss before it read V(s'_t) from its pass on obs)
-        "grad_next_obs_forward": (jax.grad(loss, has_aux=True), (params, stats, plain, key)),
-        "update_next_obs_forward": (
-            functools.partial(a2c.update, network=network, optimizer=optimizer, cfg=cfg),
-            (learned, plain, key),
         ),
     }
     if not (cfg.normalize_observations and jnp.issubdtype(batch.obs.dtype, jnp.floating)):

@@ -14,7 +14,6 @@ from sgd_jax import train
 from sgd_jax.agents import a2c
 from sgd_jax.agents.a2c import networks
 from sgd_jax.agents.a2c.networks import Categorical, ClippedGaussian, NetworkConfig, NetworkOutput, TanhGaussian
-from sgd_jax.train import steps
 
 
 def _python_advantages(rewards, values, next_values, terminations, dones, gamma, lam):
@@ -176,38 +175,6 @@ def test_rollout_next_obs_is_the_real_last_observation():
     np.testing.assert_allclose(np.linalg.norm(tr.next_obs[3], axis=-1), reached, rtol=1e-5)  # ... s'_3 is that one
     assert not np.allclose(tr.next_obs[3], tr.obs[4])
     np.testing.assert_array_equal(ends.length[3], np.full(8, 4))
-
-
-@pytest.mark.jit
-def test_contiguous_unrolls_bootstrap_the_same_values_as_the_network_on_next_obs():
-    """An unroll where every env truncates at t=1 and t=3: `bootstrap_values` (shifted values, the
-    truncated rows gathered, or the network on all of next_obs when they exceed the budget) gives V(s'_t) wherever
-    the advantages use it, and the loss and its gradient are the non-contiguous path's."""
-    cfg = train.make_config("point_mass", "dense", "tiny", env={"episode_length": 2})
-    fns, _ = train.build(cfg)
-    static = fns.static
-    state = jax.tree.map(lambda x: x[0], fns.init(jax.random.PRNGKey(0)))
-    _, tr, _ = fns.rollout(state, jax.random.PRNGKey(1))
-    batch = steps.unroll_batch(tr, tr, tr.reward)
-    count = int(jnp.sum(batch.done[:-1] * (1 - batch.termination[:-1])))
-    assert batch.contiguous and count == 16  # 8 envs, time limit 2: truncated at t = 1 and t = 3
-    a2c_cfg, net, params, stats = static.cfg.a2c, static.network, state.params, state.obs_stats
-    values = a2c.forward(net, params, stats, batch.obs, a2c_cfg).value
-    full = np.asarray(a2c.forward(net, params, stats, batch.next_obs, a2c_cfg).value)
-    used = np.asarray(batch.termination) == 0  # a terminated step's V(s'_t) is multiplied by zero
-    for budget in (None, 1, count):  # None: the default (2 of 32: too few, the network everywhere); count: gathered
-        got = a2c.losses.bootstrap_values(net, params, stats, batch, values, a2c_cfg, budget=budget)
-        np.testing.assert_allclose(np.asarray(got)[used], full[used], rtol=1e-6, atol=1e-6)
-    loss = functools.partial(a2c.loss, network=net, cfg=a2c_cfg)
-    key = jax.random.PRNGKey(2)
-    (fast, fast_m), fast_g = jax.value_and_grad(loss, has_aux=True)(params, stats, batch, key)
-    plain_batch = batch.replace(contiguous=False)
-    (slow, slow_m), slow_g = jax.value_and_grad(loss, has_aux=True)(params, stats, plain_batch, key)
-    np.testing.assert_allclose(float(fast), float(slow), rtol=1e-6)
-    for name in slow_m:
-        np.testing.assert_allclose(float(fast_m[name]), float(slow_m[name]), rtol=1e-5, atol=1e-7)
-    for a, b in zip(jax.tree.leaves(fast_g), jax.tree.leaves(slow_g), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
 
 
 def cfg_start_radius() -> float:

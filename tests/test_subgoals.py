@@ -219,8 +219,21 @@ def test_space_to_depth_is_the_same_convolution_and_the_same_model():
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-6)
     cfg = sg.SubgoalConfig(n_goals=4, space_to_depth=True)
     assert sg.make_network(cfg, (84, 84, 3)).space_to_depth
-    assert not sg.make_network(sg.SubgoalConfig(n_goals=4), (84, 84, 3)).space_to_depth  # None: off on the CPU
-    assert networks.uses_space_to_depth(None) == (jax.default_backend() != "cpu")
+    on_by_default = jax.default_backend() != "cpu"  # None: on but on the CPU
+    assert sg.make_network(sg.SubgoalConfig(n_goals=4), (84, 84, 3)).space_to_depth == on_by_default
+    assert networks.uses_space_to_depth(None) == on_by_default
+    # sizes where only the first layer takes the blocks (40, 64: 9x9, 15x15 after it) or only the second (21: 4x4)
+    for size in (40, 64, 21):
+        img = jnp.asarray(rng.integers(0, 256, (2, size, size, 3)), jnp.float32)
+        net_a, net_b = (
+            sg.SubgoalNet(4, conv=True, conv_fc=8),
+            sg.SubgoalNet(4, conv=True, conv_fc=8, space_to_depth=True),
+        )
+        pa, pb = net_a.init(jax.random.PRNGKey(1), img), net_b.init(jax.random.PRNGKey(1), img)
+        assert all(jax.tree.leaves(jax.tree.map(np.array_equal, pa, pb)))  # the same names, shapes and values
+        np.testing.assert_allclose(
+            np.asarray(net_b.apply(pa, img)[0]), np.asarray(net_a.apply(pa, img)[0]), rtol=1e-5, atol=1e-6
+        )
     from sgd_jax.subgoals import svdd
 
     assert svdd.make_network(svdd.SVDDConfig(space_to_depth=True), (84, 84, 3)).space_to_depth
@@ -405,6 +418,14 @@ def test_cli_discovers_the_regions_where_equipartition_does_not(synth_dir, tmp_p
     # a second run into the same directory is refused (resume it instead), writing nothing new
     rc, _, err = _cli(["--trajectories", synth_dir, "--n-goals", 5, "--run-dir", run, "--preset", "tiny"], capsys)
     assert rc == 2 and "already holds a run" in err
+    # a run recorded before `space_to_depth` existed (config.json without it) still resumes: finished, it is done
+    for path, section in ((run / "config.json", "subgoals"), (run / "svdd" / "config.json", "svdd")):
+        recorded = json.loads(path.read_text())
+        del recorded[section]["space_to_depth"]
+        path.write_text(json.dumps(recorded))
+    argv = ["--trajectories", synth_dir, "--n-goals", 5, "--run-dir", run, "--preset", "tiny", "--resume"]
+    rc, _, err = _cli(argv, capsys)
+    assert rc == 0, err
 
 
 @pytest.fixture(scope="module")

@@ -66,6 +66,7 @@ def discover(
         run_dir=run_dir,
         total_units=total,
         config=config,
+        config_defaults={"subgoals.space_to_depth": None},  # added since: a run recorded before it resumes
         resume=resume,
         seed=seed,
         progress=progress,

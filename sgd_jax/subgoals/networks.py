@@ -147,10 +147,13 @@ class ConvTorso(nn.Module):
         x = x.reshape((-1, *x.shape[-3:]))
         init = nn.initializers.xavier_uniform()
         for i, (features, k, s) in enumerate(CONV_LAYERS):
+            name = f"Conv_{i}"  # as flax names them (both kinds: a layer of each must not take the same name)
             if self.space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
-                conv = _BlockConv(features, k, s, init, name=f"Conv_{i}")
+                conv = _BlockConv(features, k, s, init, name=name)
             else:
-                conv = nn.Conv(features, (k, k), strides=(s, s), padding="VALID", use_bias=False, kernel_init=init)
+                conv = nn.Conv(
+                    features, (k, k), strides=(s, s), padding="VALID", use_bias=False, kernel_init=init, name=name
+                )
             x = nn.relu(conv(x))
         x = nn.relu(nn.Dense(self.fc, use_bias=False, kernel_init=init)(x.reshape((x.shape[0], -1))))
         return x.reshape((*lead, self.fc))

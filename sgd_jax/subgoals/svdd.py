@@ -397,6 +397,7 @@ def fit(
         run_dir=run_dir,
         total_units=cfg.iterations,
         config=config,
+        config_defaults={"svdd.space_to_depth": None},  # added since: a run recorded before it resumes
         resume=resume,
         seed=seed,
         progress=progress,

@@ -220,7 +220,6 @@ def unroll_batch(
         termination=done * (1.0 - tr.truncation.astype(jnp.float32)),
         done=done,
         policy_advantage=policy_advantage,
-        contiguous=True,  # one env's consecutive steps: the loss bootstraps from its own forward pass on obs
     )
 
 

@@ -104,11 +104,6 @@ class Batch:
     policy_advantage: jax.Array | None = None
     """`[T, B]`, or None: the advantages the method gives the policy term instead of GAE's (in reward units: times
     `reward_scale`, as the rewards are); the value targets stay GAE's. None (the default): A2C's own advantages."""
-    contiguous: bool = struct.field(pytree_node=False, default=False)
-    """Whether the batch is one env's consecutive steps, so that `next_obs[t] == obs[t + 1]` wherever step t did
-    not end an episode (an unroll, `sgd_jax.train.steps.unroll_batch`): the loss then reads V(s'_t) there from the
-    forward pass on `obs` it makes anyway, and evaluates the network on `next_obs` only where it must (see
-    :func:`bootstrap_values`). False: on all of `next_obs`."""
 
 
 @struct.dataclass
@@ -152,54 +147,6 @@ def loss_terms(
     return LossTerms(total=total, policy=policy, value=value, entropy=entropy)
 
 
-def bootstrap_budget(steps: int) -> int:
-    """How many truncations among ``steps`` earlier steps of an unroll :func:`bootstrap_values` evaluates apart:
-    a sixteenth of them (at least 1). A time limit ends about ``steps / episode_length`` of them."""
-    return max(1, steps // 16)
-
-
-def bootstrap_values(
-    network: ActorCritic,
-    params: Any,
-    obs_stats: RunningStats,
-    batch: Batch,
-    values: jax.Array,
-    cfg: A2CConfig,
-    *,
-    budget: int | None = None,
-) -> jax.Array:
-    """V(s'_t) `[T, B]` of a contiguous unroll (`batch.contiguous`), given V(s_t) `values` `[T, B]`.
-
-    The last step's come from the network on `next_obs[T - 1]`; an earlier step that did not end its episode has
-    s'_t = s_{t + 1}, so ``values[t + 1]``; one that terminated gets ``values[t + 1]`` too, which the advantages
-    multiply by zero (no bootstrap); one that was truncated (a time limit) bootstraps the network on its real last
-    observation, `next_obs[t]`: those rows are gathered, at most ``budget`` (:func:`bootstrap_budget`), and the
-    network runs on them alone; more of them (many envs at their time limit in one unroll) take the network on all
-    of `next_obs[:T - 1]` (a `lax.cond`). The same values as the network on all of `next_obs`, mathematically: only
-    the rows of the matrix products differ.
-    """
-    t = values.shape[0]
-    last = forward(network, params, obs_stats, batch.next_obs[-1], cfg).value[None]
-    if t == 1:
-        return last
-    shifted, rows = values[1:], batch.next_obs[:-1]
-    truncated = (batch.done[:-1] > 0) & (batch.termination[:-1] <= 0)
-    n = truncated.size
-    k = bootstrap_budget(n) if budget is None else max(1, min(n, budget))
-
-    def gathered(shifted: jax.Array) -> jax.Array:
-        (idx,) = jnp.nonzero(truncated.reshape(-1), size=k, fill_value=n)  # n: no row (dropped below)
-        flat = rows.reshape((n, *rows.shape[2:]))[jnp.minimum(idx, n - 1)]
-        value = forward(network, params, obs_stats, flat, cfg).value
-        return shifted.reshape(-1).at[idx].set(value, mode="drop").reshape(shifted.shape)
-
-    def everywhere(shifted: jax.Array) -> jax.Array:
-        return jnp.where(truncated, forward(network, params, obs_stats, rows, cfg).value, shifted)
-
-    head = jax.lax.cond(jnp.sum(truncated) <= k, gathered, everywhere, shifted)
-    return jnp.concatenate([head, last])
-
-
 def loss(
     params: Any,
     obs_stats: RunningStats,
@@ -211,16 +158,11 @@ def loss(
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """The A2C loss of one unroll `batch` `[T, B]` and its diagnostics (scalars)."""
     output = forward(network, params, obs_stats, batch.obs, cfg)
-    values = jax.lax.stop_gradient(output.value)
-    if batch.contiguous:  # no gradient flows into V(s'_t): its pass takes constant parameters (nothing to linearise)
-        next_values = bootstrap_values(network, jax.lax.stop_gradient(params), obs_stats, batch, values, cfg)
-    else:
-        next_values = forward(network, params, obs_stats, batch.next_obs, cfg).value
-    next_values = jax.lax.stop_gradient(next_values)
+    next_values = jax.lax.stop_gradient(forward(network, params, obs_stats, batch.next_obs, cfg).value)
     rewards = batch.reward * cfg.reward_scale
     advantages, targets = compute_advantages(
         rewards,
-        values,
+        jax.lax.stop_gradient(output.value),
         next_values,
         batch.termination,
         batch.done,
