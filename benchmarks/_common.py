@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import os
 import platform
 import statistics
 import sys
@@ -34,6 +35,7 @@ def describe_device() -> dict[str, Any]:
         "device_count": jax.device_count(),
         "python": platform.python_version(),
         "versions": versions,
+        "xla_flags": os.environ.get("XLA_FLAGS"),  # a run under other XLA flags says so
     }
 
 

@@ -50,6 +50,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -430,6 +431,7 @@ def main(argv: list[str] | None = None) -> int:
         "backend": jax.default_backend(),
         "device_count": jax.device_count(),
         "versions": _versions(),
+        "xla_flags": os.environ.get("XLA_FLAGS"),  # a run under other XLA flags (command buffers, ...) says so
         "task": args.task,
         "num_envs": args.num_envs,
         "unroll_length": args.unroll,

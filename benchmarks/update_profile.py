@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import statistics
 import sys
 import time
@@ -286,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": getattr(device, "device_kind", str(device)),
         "backend": jax.default_backend(),
         "versions": _versions(),
+        "xla_flags": os.environ.get("XLA_FLAGS"),  # a run under other XLA flags (command buffers, ...) says so
         "task": args.task,
         "method": "dense",
         "num_envs": args.num_envs,
