@@ -27,7 +27,8 @@ replaying the actions the rollouts took (`replayed_actions`: the physics of the 
 forward, sampling and transition record; `rollouts_vs_replay` is the acting's own cost, `replay_vs_raw` what the
 actions do to the physics) and the policy alone on the observations the rollouts saw (`policy_on_recorded_obs`:
 its forward and a sample at each step, in a scan as the rollouts run them, no env: how much of the acting's cost
-is the policy's), so
+is the policy's); `--trace` adds, per span, what the device ran in one call (the profiler's events summed by
+kernel name: `chunk.trace`), so
 `chunk_vs_raw` is the loop's chunk against the env in one run. Parts overlap (`loss` contains `forward`
 and `advantages`, `grad` contains `loss`, `update` contains every part but `reward`): they say what dominates, not
 a sum. Compile events are counted per part (`_common.CompileLog`; each part is jitted afresh, so its first call
@@ -63,6 +64,7 @@ import optax
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import CompileLog, device_tag, write_json  # noqa: E402
+from _trace import kernel_summary  # noqa: E402
 from train_throughput import _random_chunk, _rollout_chunk, _versions, a2c_config  # noqa: E402
 
 from sgd_jax import train  # noqa: E402
@@ -200,7 +202,7 @@ def _replay(env_state, actions, *, env):
     return jax.lax.scan(lambda s, a: (env.step(s, a), None), env_state, actions)[0]
 
 
-def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict:
+def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int, trace: bool = False) -> dict:
     """The setup's whole chunk (seeds axis of 1) and its rollouts alone: seconds per chunk call."""
     state = jax.block_until_ready(fns.init(jax.random.PRNGKey(0)))
     times = []
@@ -219,7 +221,8 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
     one = jax.tree.map(lambda x: x[0], state)
     updates = fns.cfg.updates_per_chunk
     rollouts = functools.partial(_rollout_chunk, fns=fns, updates=updates)
-    roll = time_part(jax.jit(rollouts), (one, jax.random.PRNGKey(3)), repeats)
+    roll_fn = jax.jit(rollouts)
+    roll = time_part(roll_fn, (one, jax.random.PRNGKey(3)), repeats)
     # the same rollouts on the seeds axis of 1 the chunk runs them on (its vmap), and the wrapped env alone
     seeds_roll = time_part(jax.jit(jax.vmap(rollouts, in_axes=(0, None))), (state, jax.random.PRNGKey(3)), repeats)
     task = train.make_env(fns.cfg.task, fns.cfg.env)  # the action space; the env stepped is the run's wrapped one
@@ -242,6 +245,18 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
     policy = jax.jit(functools.partial(_policy_on, fns=fns))
     policy_part = time_part(policy, (one.params, one.obs_stats, obs, jax.random.PRNGKey(5)), repeats)
     per_update_ms = 1e3 * (chunk["median_s"] - roll["median_s"]) / updates
+    traces = None
+    if trace:  # what the device ran in one call of each span (each compiled above: no compile in a trace)
+        with CompileLog() as compiles:
+            traces = {
+                "rollouts": kernel_summary(roll_fn, (one, jax.random.PRNGKey(3))),
+                "replayed_actions": kernel_summary(replay, (one.env_state, actions)),
+                "policy_on_recorded_obs": kernel_summary(
+                    policy, (one.params, one.obs_stats, obs, jax.random.PRNGKey(5))
+                ),
+                "chunk": kernel_summary(lambda st: fns.chunk(st, reward_params)[0], (state,)),  # last: it donates
+            }
+            traces["compiles"] = compiles.cut()
     return {
         "chunk": chunk,
         "rollouts": roll,
@@ -256,6 +271,7 @@ def profile_chunk(fns: train.TrainFns, reward_params: Any, repeats: int) -> dict
         "updates_per_chunk": updates,
         "non_rollout_share_of_chunk": (chunk["median_s"] - roll["median_s"]) / chunk["median_s"],
         "non_rollout_ms_per_update": per_update_ms,
+        **({"trace": traces} if traces is not None else {}),
     }
 
 
@@ -273,6 +289,12 @@ def main(argv: list[str] | None = None) -> int:
         choices=SECTIONS,
         default=list(SECTIONS),
         help="what to time, in this order (default: both)",
+    )
+    parser.add_argument(
+        "--trace",
+        action="store_true",
+        help="chunk section: also trace one call of the rollouts, the replay, the policy alone and the chunk, and "
+        "write what the device ran, summed by kernel name (_trace.kernel_summary), under chunk.trace",
     )
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.num_envs < 1 or args.unroll < 1 or args.updates_per_chunk < 1:
@@ -312,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
         if name == "parts":
             result["parts"] = profile_update(fns, reward_params, args.repeats)
         else:
-            result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10))
+            result["chunk"] = profile_chunk(fns, reward_params, max(3, args.repeats // 10), trace=args.trace)
         result["wall_s"][name] = time.perf_counter() - t0
         result["sections_done"].append(name)
         result["complete"] = len(result["sections_done"]) == len(sections)

@@ -115,8 +115,11 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
     out = tmp_path / "profile.json"
     argv = ["--task", "point_mass", "--num-envs", "4", "--unroll", "3", "--updates-per-chunk", "2", "--repeats", "2"]
     with jax.disable_jit(False):
-        assert update_profile.main([*argv, "--out", str(out)]) == 0
+        assert update_profile.main([*argv, "--trace", "--out", str(out)]) == 0
     result = json.loads(out.read_text())
+    traced = result["chunk"]["trace"]  # one call of each span under the profiler, none of them compiling
+    assert set(traced) == {"rollouts", "replayed_actions", "policy_on_recorded_obs", "chunk", "compiles"}
+    assert traced["compiles"]["backend_compiles"] == 0 and all(traced[n]["lines"] for n in traced if n != "compiles")
     assert set(result["parts"]) == {"dispatch", *update_profile.PARTS}  # point_mass: float states, normalised
     for name in update_profile.PARTS:
         part = result["parts"][name]
@@ -143,7 +146,7 @@ def test_update_profile_times_every_part_without_compiling_in_a_timed_call(tmp_p
             update_profile.main([*argv, "--sections", "chunk", "parts", "--out", str(stopped)])
     kept = json.loads(stopped.read_text())
     assert kept["sections"] == ["chunk", "parts"] and kept["sections_done"] == ["chunk"] and not kept["complete"]
-    assert "parts" not in kept and set(kept["chunk"]) == set(c) and kept["steady_compiles"] == 0
+    assert "parts" not in kept and set(kept["chunk"]) == set(c) - {"trace"} and kept["steady_compiles"] == 0
     with pytest.raises(SystemExit):  # a section that does not exist is refused by the parser
         update_profile.main([*argv, "--sections", "rollouts", "--out", str(tmp_path / "bad.json")])
     with pytest.raises(SystemExit):  # a size that cannot run is refused by the parser
@@ -172,3 +175,23 @@ def test_update_profile_replay_steps_the_env_the_rollouts_stepped():
     assert jax.tree.structure(replayed) == jax.tree.structure(rolled)
     for got, want in zip(jax.tree.leaves(replayed), jax.tree.leaves(rolled), strict=True):  # the whole env state
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+
+
+@pytest.mark.jit
+def test_kernel_summary_sums_the_traced_call_by_event_name():
+    """One jitted call under the profiler: its events summed by name per line (the CPU client's threads stand in
+    for a device plane here), each line's total the sum of its names' totals, ranked by time."""
+    from _trace import kernel_summary
+
+    fn = jax.jit(lambda x: jax.lax.scan(lambda c, _: (jnp.tanh(c @ c.T) @ c, None), x, None, length=4)[0])
+    x = jnp.ones((64, 64)) / 64.0
+    jax.block_until_ready(fn(x))
+    out = kernel_summary(fn, (x,), top=3)
+    assert out["wall_s"] > 0 and out["lines"]
+    busiest = max(out["lines"].values(), key=lambda line: line["total_ms"])
+    assert busiest["events"] >= 1 and len(busiest["top"]) <= 3
+    totals = [e["total_ms"] for e in busiest["top"]]
+    assert totals == sorted(totals, reverse=True) and sum(e["count"] for e in busiest["top"]) <= busiest["events"]
+    if busiest["distinct"] <= 3:  # every name shown: the line's total is their sum
+        assert sum(totals) == pytest.approx(busiest["total_ms"])
+    assert not any(e["name"].startswith("end: ") for line in out["lines"].values() for e in line["top"])
