@@ -1,11 +1,11 @@
 """What `fuse_static=True` (the hip bodies merged into the torso) does to the Ant tasks' MJX physics: one control step
-from the same state, fused against the default model, at float32.
+from the same state, fused against the unfused model (`fuse_static=False`), at float32.
 
     python benchmarks/ant_fuse_parity.py [--envs 16] [--steps 20] [--out FILE.json]
 
 For each task, `--envs` envs reset by both models from the same keys (their observations compared), then stepped
-`--steps` times under the same uniform random actions by the default model; at each step the fused model takes
-the default's state (qpos, qvel and the solver's warm start) and the same action, and the largest |difference| of
+`--steps` times under the same uniform random actions by the unfused model; at each step the fused model takes
+the unfused model.s state (qpos, qvel and the solver's warm start) and the same action, and the largest |difference| of
 the two next observations (29 numbers: positions, then velocities) is recorded, as are the torso positions' alone.
 C MuJoCo's double-precision agreement is a test (`tests/test_ant.py`); this is the float32 MJX side, the same on
 every device up to its rounding. Writes `results/ant_fuse_parity_<device>.json`.
@@ -28,8 +28,8 @@ import envs_mjx  # noqa: E402
 
 
 def parity(task: str, envs: int, steps: int) -> dict:
-    """One-step differences of `task` fused against its default model (see the module docstring)."""
-    plain, fused = envs_mjx.make(task), envs_mjx.make(task, fuse_static=True)
+    """One-step differences of `task` fused against its unfused model (see the module docstring)."""
+    plain, fused = envs_mjx.make(task, fuse_static=False), envs_mjx.make(task, fuse_static=True)
     keys = jax.random.split(jax.random.PRNGKey(0), envs)
     xa, xb = jax.jit(jax.vmap(plain.reset))(keys), jax.jit(jax.vmap(fused.reset))(keys)
     step_a, step_b = jax.jit(jax.vmap(plain.step)), jax.jit(jax.vmap(fused.step))

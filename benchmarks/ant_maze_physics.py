@@ -44,11 +44,14 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
 from _common import default_out, describe_device, time_calls, write_json  # noqa: E402
 from env_throughput import build, make_env  # noqa: E402
 
-#: The default variants: references, the default ant_maze, each lever alone and all three together.
+#: The default variants: references, the default ant_maze, each lever alone and all three together, and both Ant
+#: tasks with the hip bodies separate (`fuse_static=False`, the default before it was measured here).
 VARIANTS = (
     "brax_ant",
     "ant_target",
+    "ant_target:fuse_static=False",
     "ant_maze",
+    "ant_maze:fuse_static=False",
     "ant_maze:wall_collision=capsules",
     "ant_maze:max_wall_pairs=6",
     "ant_maze:hip_wall_contacts=False",

@@ -101,11 +101,13 @@ class AntConfig:
     """Newton iterations per physics step (brax's mjx setting)."""
     ls_iterations: int = 4
     """Line-search iterations per Newton iteration (brax's mjx setting)."""
-    fuse_static: bool = False
+    fuse_static: bool = True
     """Merge the four jointless hip bodies into the torso at compile time (MuJoCo's `fusestatic`; 14 bodies -> 10,
-    the kinematic tree one level shallower, as brax's MJX ant is built): the same rigid bodies and qpos / qvel
-    layout, but another compiled model than the one the committed experts and sets were recorded in (off by
-    default)."""
+    the kinematic tree one level shallower, as brax's MJX ant is built): the same rigid bodies, geoms, mass and
+    qpos / qvel layout, MJX's tree passes one level fewer (ant_target 0.89x -> 1.00x brax ant's env-steps/s on one
+    GPU). On by default since the committed experts were re-evaluated in it (their success unchanged within a few
+    episodes of 128: `experiments/results/ant_fuse_static_experts_cpu/`); False is the model they were trained and
+    their first sets recorded in (runs recorded before this default resume only with `--env.fuse-static false`)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the field of an impossible setting."""

@@ -1,4 +1,5 @@
-"""The committed Ant experts evaluated in the default Ant model and in ``fuse_static=True`` (the same episodes).
+"""The committed Ant experts evaluated in the model they were trained in (``fuse_static=False``) and in
+``fuse_static=True`` (the default since this check; the same episodes).
 
 ``AntConfig.fuse_static`` compiles the Ant with MuJoCo's ``fusestatic`` (the four jointless hip bodies merged into
 the torso: the same rigid bodies, a shallower tree; ``benchmarks/README.md``): C MuJoCo gives the same trajectory to
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     for name in args.policies:
         base = load_policy(name)
         for fuse in (False, True):
-            env = {**dict(base.cfg.env), "fuse_static": True} if fuse else dict(base.cfg.env)
+            env = {**dict(base.cfg.env), "fuse_static": fuse}
             policy = dataclasses.replace(base, cfg=dataclasses.replace(base.cfg, env=env))
             for deterministic in (True, False):
                 t0 = time.perf_counter()

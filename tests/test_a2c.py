@@ -142,6 +142,48 @@ def test_network_shapes_and_torso_checks():
         NetworkConfig(policy_hidden_sizes=(0,)).validate()
 
 
+@pytest.mark.jit  # eager flax convolutions are slow on a CPU
+def test_space_to_depth_conv_torso_is_the_same_model():
+    """`NetworkConfig.space_to_depth`: the A3C torso's convs (biases included) as stride-1 convs of pixel blocks: the
+    same parameters (names, shapes, init), outputs and gradients, on one frame and on a stack of 4; a policy saved
+    under one setting starts a run under the other, and a stage's key leaves the setting out."""
+    from sgd_jax.pipeline import stages
+    from sgd_jax.train.policy import Policy, check_compatible
+
+    rng = np.random.default_rng(0)
+    for channels in (3, 12):
+        frames = jnp.asarray(rng.integers(0, 256, (2, 84, 84, channels)), jnp.uint8)
+        plain, blocks = (
+            networks.make_network(NetworkConfig(space_to_depth=on), obs_shape=(84, 84, channels), action_size=5,
+                                  num_actions=5)
+            for on in (False, True)
+        )  # fmt: skip
+        params = jax.jit(plain.init)(jax.random.PRNGKey(1), frames[0])
+        same = jax.tree.map(np.array_equal, params, jax.jit(blocks.init)(jax.random.PRNGKey(1), frames[0]))
+        assert all(jax.tree.leaves(same)) and "bias" in params["params"]["A3CTorso_0"]["Conv_0"]
+        params = jax.tree.map(lambda x: x + 0.01 * jnp.sign(x + 0.5), params)  # non-zero biases
+        a, b = jax.jit(plain.apply)(params, frames), jax.jit(blocks.apply)(params, frames)
+        np.testing.assert_allclose(np.asarray(b.dist.logits), np.asarray(a.dist.logits), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(b.value), np.asarray(a.value), rtol=1e-5, atol=1e-5)
+
+        def grads(net, params=params, frames=frames):
+            return jax.jit(jax.grad(lambda p: jnp.sum(net.apply(p, frames).value ** 2)))(params)
+
+        for ga, gb in zip(jax.tree.leaves(grads(plain)), jax.tree.leaves(grads(blocks)), strict=True):
+            # float32 sums in another order: a ReLU input within rounding of 0 may switch, so to the leaf's scale
+            scale = float(np.abs(np.asarray(ga)).max())
+            np.testing.assert_allclose(np.asarray(gb), np.asarray(ga), rtol=1e-4, atol=1e-3 * scale)
+    assert networks.uses_space_to_depth(None) == (jax.default_backend() != "cpu")
+    pixels = {"obs_type": "pixels"}
+    cfg = train.make_config("ball_maze", "sparse", "tiny", env=pixels, network={"space_to_depth": False})
+    saved = train.make_config("ball_maze", "sparse", "tiny", env=pixels, network={"space_to_depth": True})
+    env = train.make_env(cfg.task, cfg.env)
+    check_compatible(Policy(cfg=saved, params=None, obs_stats=None, meta={}), cfg, env, "saved")  # no error
+    resolved = stages._resolved("bc", {"task": "ball_maze", "preset": "tiny", "network": {"space_to_depth": True}})
+    assert "space_to_depth" not in resolved["network"] and "torso" in resolved["network"]
+    assert train.ADDED_SETTINGS["train.network.space_to_depth"] is None
+
+
 @pytest.mark.jit
 def test_trivial_env_learns_within_tiny_budget():
     """point_mass, sparse reward, the tiny preset's sizes: the success rate (= sparse return) rises."""

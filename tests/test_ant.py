@@ -95,10 +95,10 @@ def dataclasses_frozen_error():
 def test_fuse_static_merges_the_hip_bodies_and_keeps_the_physics(task):
     """`fuse_static`: the 4 jointless hip bodies merged into the torso (10 bodies, as brax's MJX ant), the same
     geoms, mass and qpos layout, and in C MuJoCo the same trajectory under the same controls to double rounding;
-    off by default (the committed experts' model)."""
+    on by default (False: the model the committed experts were trained in)."""
     import mujoco
 
-    plain, fused = envs_mjx.make(task).mj_model, envs_mjx.make(task, fuse_static=True).mj_model
+    plain, fused = envs_mjx.make(task, fuse_static=False).mj_model, envs_mjx.make(task).mj_model
     assert (plain.nbody, fused.nbody) == (14, 10) and plain.ngeom == fused.ngeom and plain.nq == fused.nq == 15
     names = [mujoco.mj_id2name(fused, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(fused.nbody)]
     assert "front_left_leg" not in names and "torso" in names
@@ -113,7 +113,7 @@ def test_fuse_static_merges_the_hip_bodies_and_keeps_the_physics(task):
     assert max(n for n, _ in contacts) >= 4 and all(n == m for n, m in contacts)  # the same contacts throughout
     np.testing.assert_allclose(b.qpos, a.qpos, atol=1e-9)
     np.testing.assert_allclose(b.qvel, a.qvel, atol=1e-8)
-    assert not envs_mjx.default_config(task).fuse_static
+    assert envs_mjx.default_config(task).fuse_static
 
 
 @pytest.mark.parametrize("task", TASKS)

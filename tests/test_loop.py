@@ -116,6 +116,26 @@ def test_train_resumes_a_run_recorded_before_value_warmup_existed(tmp_path):
         train.train(changed, tmp_path, resume=True, progress=False)
 
 
+def test_an_ant_run_recorded_with_the_hips_separate_resumes_only_in_that_model(tmp_path):
+    """`fuse_static` became the Ant default after runs were recorded without the field (in the model with the hip
+    bodies separate): such a run resumes with `fuse_static=False` and is refused, by name, in the fused default."""
+    from sgd_jax.loop.records import check_run_dir
+
+    fused = train.make_config("ant_target", "dense", "tiny")
+    separate = train.make_config("ant_target", "dense", "tiny", env={"fuse_static": False})
+    assert train.run_config(fused)["task_config"]["fuse_static"] is True
+    old = train.run_config(separate)
+    del old["task_config"]["fuse_static"]  # as a run of an earlier version wrote it
+    (tmp_path / "config.json").write_text(json.dumps(old))
+    assert check_run_dir(tmp_path, train.run_config(separate), resume=True, defaults=train.ADDED_SETTINGS) is not None
+    with pytest.raises(ValueError, match=r"cannot resume.*task_config\.fuse_static"):
+        check_run_dir(tmp_path, train.run_config(fused), resume=True, defaults=train.ADDED_SETTINGS)
+    old["task_config"]["fuse_static"] = False  # recorded after the field existed, before the default changed
+    (tmp_path / "config.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match=r"task_config\.fuse_static"):
+        check_run_dir(tmp_path, train.run_config(fused), resume=True, defaults=train.ADDED_SETTINGS)
+
+
 @pytest.mark.jit
 def test_value_warmup_trains_two_seeds_and_resumes_exactly(tmp_path):
     """The split optimiser state (warm-up on) checkpoints and restores: 400 + resumed 400 equals 800 at once."""

@@ -31,17 +31,26 @@ DIGESTS = Path(__file__).with_name("data") / "mjmodel_digests.json"
 ASSETS = ROOT / "envs_mjx" / "assets"
 
 #: case name -> (task, config overrides): every task's default and the non-default settings that reach the MJCF.
+#: The Ant cases keep `fuse_static=False`: the string MJCF had the hip bodies separate (the default merges them since,
+#: `tests/test_ant.py` checks that model against this one).
 CASES: dict[str, tuple[str, dict]] = {
-    "ant_target": ("ant_target", {}),
+    "ant_target": ("ant_target", {"fuse_static": False}),
     "ant_target_solver": (
         "ant_target",
-        {"solver_iterations": 3, "ls_iterations": 7, "radius": 4.0, "success_radius": 0.3},
+        {"solver_iterations": 3, "ls_iterations": 7, "radius": 4.0, "success_radius": 0.3, "fuse_static": False},
     ),
-    "ant_maze": ("ant_maze", {}),
-    "ant_maze_boxes": ("ant_maze", {"wall_collision": "boxes"}),
+    "ant_maze": ("ant_maze", {"fuse_static": False}),
+    "ant_maze_boxes": ("ant_maze", {"wall_collision": "boxes", "fuse_static": False}),
     "ant_maze_big_cells": (
         "ant_maze",
-        {"cell_size": 3.0, "wall_condim": 3, "max_wall_contacts": 0, "wall_height": 1.5, "success_radius": 0.7},
+        {
+            "cell_size": 3.0,
+            "wall_condim": 3,
+            "max_wall_contacts": 0,
+            "wall_height": 1.5,
+            "success_radius": 0.7,
+            "fuse_static": False,
+        },
     ),
     "ball_maze": ("ball_maze", {}),
     "ball_maze_box": ("ball_maze", {"wall_shape": "box"}),

@@ -1,5 +1,5 @@
 """What every layer shares: atomic writes, the one reader of JSON and msgpack files (naming the path on failure),
-JSON values, configs and presets, key helpers, `Transition`.
+JSON values, configs and presets, key helpers, `Transition`, the conv torsos' space-to-depth convolutions.
 
 The bottom layer of sgd_jax: it imports no other sgd_jax package (checked by the import contracts in pyproject).
 Its names are loaded on first use (PEP 562), so importing `sgd_jax.core.atomic` or `sgd_jax.core.config` (and with
@@ -15,6 +15,10 @@ _WHERE = {
     "atomic_write": "atomic",
     "atomic_write_bytes": "atomic",
     "atomic_write_text": "atomic",
+    "BlockConv": "conv",
+    "space_to_depth_applies": "conv",
+    "space_to_depth_conv": "conv",
+    "uses_space_to_depth": "conv",
     "InputFileError": "files",
     "read_json": "files",
     "read_msgpack": "files",

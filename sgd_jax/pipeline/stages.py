@@ -109,8 +109,9 @@ def _subgoals(
     return out["scores"]
 
 
-#: Config fields that change how a model is computed, not the model (:attr:`SubgoalConfig.space_to_depth`): left
-#: out of the resolved configs a stage's key covers, so that the stages built before they existed keep their keys.
+#: Config fields that change how a model is computed, not the model (:attr:`SubgoalConfig.space_to_depth`,
+#: ``NetworkConfig.space_to_depth``): left out of the resolved configs a stage's key covers, so that the stages built
+#: before they existed keep their keys.
 _SAME_MODEL = ("space_to_depth",)
 
 
@@ -140,7 +141,7 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
         train=dict(s.get("train", {})),
     )
     out: dict[str, Any] = {
-        "network": dataclasses.asdict(run.network),
+        "network": {k: v for k, v in dataclasses.asdict(run.network).items() if k not in _SAME_MODEL},
         "a2c": dataclasses.asdict(run.a2c),
         "env": dict(run.env),
     }

@@ -19,6 +19,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from sgd_jax.core.conv import BlockConv, space_to_depth_applies, space_to_depth_conv, uses_space_to_depth
 from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals.config import SubgoalConfig
 
@@ -78,63 +79,14 @@ def conv_min_size(layers: Sequence[tuple[int, int, int]] = CONV_LAYERS) -> int:
     return size
 
 
-def space_to_depth_applies(size: tuple[int, int], kernel: int, stride: int) -> bool:
-    """Whether a ``kernel`` x ``kernel`` / ``stride`` VALID convolution of ``size`` (H, W) images can run as its
-    space-to-depth form (:func:`space_to_depth_conv`): a stride above 1 dividing the kernel and both sides."""
-    return stride > 1 and kernel % stride == 0 and all(d % stride == 0 for d in size)
-
-
-def uses_space_to_depth(space_to_depth: bool | None) -> bool:
-    """Whether the conv torsos run :func:`space_to_depth_conv`: ``space_to_depth``, or if None, on every backend but
-    the CPU (an H200, the real pixel ball_maze set: 0.865 -> 0.590 ms a sub-goal iteration; the 2-core CPU: 3.9 ->
-    5.2 s; ``benchmarks/README.md``)."""
-    return jax.default_backend() != "cpu" if space_to_depth is None else bool(space_to_depth)
-
-
-def space_to_depth_conv(x: jax.Array, kernel: jax.Array, stride: int) -> jax.Array:
-    """The VALID convolution of ``x`` ``[N, H, W, C]`` by ``kernel`` ``[k, k, C, F]`` at ``stride`` s, computed as a
-    stride-1 convolution of ``s x s`` pixel blocks: ``x`` as ``[N, H/s, W/s, s s C]`` by the same weights as
-    ``[k/s, k/s, s s C, F]``.
-
-    Every output is the same sum of the same products as the strided convolution's (only the summation order
-    differs), so it is the same function of the same parameters; a stride-1 convolution over 48 input channels
-    (conv 8x8/4 on RGB) suits a GPU's convolution kernels better than a stride-4 one over 3, the forward and
-    gradient passes both. Needs :func:`space_to_depth_applies`.
-    """
-    n, h, w, c = x.shape
-    k, f, s = kernel.shape[0], kernel.shape[3], stride
-    if not space_to_depth_applies((h, w), k, s) or kernel.shape[:3] != (k, k, c):
-        raise ValueError(f"space-to-depth needs a stride > 1 dividing the kernel {kernel.shape} and images {x.shape}")
-    blocks = x.reshape(n, h // s, s, w // s, s, c).transpose(0, 1, 3, 2, 4, 5).reshape(n, h // s, w // s, s * s * c)
-    weights = kernel.reshape(k // s, s, k // s, s, c, f).transpose(0, 2, 1, 3, 4, 5).reshape(k // s, k // s, -1, f)
-    return jax.lax.conv_general_dilated(
-        blocks, weights.astype(blocks.dtype), (1, 1), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC")
-    )
-
-
-class _BlockConv(nn.Module):
-    """A bias-free VALID ``kernel`` x ``kernel`` / ``stride`` convolution holding ``nn.Conv``'s parameter (``kernel``
-    ``[k, k, C, F]``, same name, shape and init), run by :func:`space_to_depth_conv`."""
-
-    features: int
-    kernel: int
-    stride: int
-    kernel_init: Callable[..., jax.Array]
-
-    @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        shape = (self.kernel, self.kernel, x.shape[-1], self.features)
-        return space_to_depth_conv(x, self.param("kernel", self.kernel_init, shape, jnp.float32), self.stride)
-
-
 class ConvTorso(nn.Module):
     """Bias-free A3C torso ``[..., H, W, C] -> [..., fc]``: conv 16 8x8/4, conv 32 4x4/2, fc, ReLUs, Xavier init.
 
     Images are pixel values in [0, 255], of any dtype, scaled by 1/255 whatever their dtype: the env's uint8 frames
     and the trajectory set's float32 copies of them (the format stores obs as float32, unscaled) are the same input.
     ``space_to_depth``: run each strided convolution whose stride divides its kernel and its input's sides (both
-    layers at 84 x 84) as :func:`space_to_depth_conv`: the same parameters (names, shapes, init) and the same
-    function, summed in another order; a choice of speed, not of model.
+    layers at 84 x 84) as :func:`sgd_jax.core.conv.space_to_depth_conv`: the same parameters (names, shapes, init)
+    and the same function, summed in another order; a choice of speed, not of model.
     """
 
     fc: int = 256
@@ -149,7 +101,7 @@ class ConvTorso(nn.Module):
         for i, (features, k, s) in enumerate(CONV_LAYERS):
             name = f"Conv_{i}"  # as flax names them (both kinds: a layer of each must not take the same name)
             if self.space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
-                conv = _BlockConv(features, k, s, init, name=name)
+                conv = BlockConv(features, k, s, init, name=name)
             else:
                 conv = nn.Conv(
                     features, (k, k), strides=(s, s), padding="VALID", use_bias=False, kernel_init=init, name=name

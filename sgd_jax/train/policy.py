@@ -115,9 +115,16 @@ def load_policy(name_or_path: str | os.PathLike[str]) -> Policy:
     return Policy(cfg=cfg, params=params, obs_stats=stats, meta=dict(info.get("meta", {})))
 
 
+#: Network fields that choose how the same model is computed (`NetworkConfig.space_to_depth`), not the model: a
+#: policy saved under one value starts a run under another.
+_SAME_MODEL = ("space_to_depth",)
+
+
 def _differences(a: Any, b: Any) -> list[str]:
-    """Names of the fields of dataclass `a` whose values differ in `b`."""
-    return [f.name for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)]
+    """Names of the fields of dataclass `a` whose values differ in `b` (other than `_SAME_MODEL`'s)."""
+    return [
+        f.name for f in dataclasses.fields(a) if f.name not in _SAME_MODEL and getattr(a, f.name) != getattr(b, f.name)
+    ]
 
 
 def check_compatible(policy: Policy, cfg: TrainConfig, env: Any, source: str) -> None:

@@ -140,6 +140,7 @@ def pretrain(
         run_dir=run_dir,
         total_units=bc_cfg.iterations,
         config=config,
+        config_defaults={"pretrain.policy.network.space_to_depth": None},  # added since: older runs resume
         resume=resume,
         seed=seed,
         progress=progress,

@@ -241,7 +241,13 @@ def run_config(cfg: TrainConfig) -> dict:
 #: Settings added to the code after runs were recorded without them, at the default that trains as those runs did
 #: (dotted keys of `run_config`): a resumed run whose config.json lacks one takes it at this value. Only a setting
 #: whose default reproduces the behaviour from before it existed belongs here.
-ADDED_SETTINGS = {"train.a2c.value_warmup_updates": 0}
+ADDED_SETTINGS = {
+    "train.a2c.value_warmup_updates": 0,
+    "train.network.space_to_depth": None,
+    # the Ant tasks' hip bodies were separate bodies before the field existed (a run recorded then resumes only with
+    # --env.fuse-static false: the model it trained in)
+    "task_config.fuse_static": False,
+}
 
 
 def train(

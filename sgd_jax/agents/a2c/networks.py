@@ -30,6 +30,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from sgd_jax.core.conv import BlockConv, space_to_depth_applies, uses_space_to_depth
+
 TORSOS = ("auto", "mlp", "conv")
 SQUASHES = ("tanh", "clip")
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "swish": nn.swish, "elu": nn.elu}
@@ -54,6 +56,11 @@ class NetworkConfig:
     """How a continuous action is bounded to [-1, 1]: "tanh" (squashed, exact log-prob) or "clip"."""
     init_log_std: float = -1.0
     """Initial log standard deviation of the Gaussian policy (state-independent, learned)."""
+    space_to_depth: bool | None = None
+    """Run the conv torso's strided convolutions as stride-1 convolutions of pixel blocks
+    (`sgd_jax.core.conv.space_to_depth_conv`): the same parameters and the same function, summed in another order, so
+    a policy saved with either setting loads and acts under the other. None: on every backend but the CPU (where it is
+    slower; `sgd_jax.core.conv.uses_space_to_depth`)."""
 
     def validate(self, prefix: str = "network") -> None:
         """Raises ValueError naming the field (`network.FIELD`) of an impossible setting."""
@@ -213,13 +220,21 @@ class A3CTorso(nn.Module):
     Pixels are scaled to [0, 1] here, so no observation normaliser is applied to images.
     """
 
+    space_to_depth: bool = False
+    """Each conv whose stride divides its kernel and input sides (both at 84 x 84) as `BlockConv`: same parameters."""
+
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         lead = x.shape[:-3]
         x = x.reshape((-1,) + x.shape[-3:]).astype(jnp.float32) / 255.0
         init = nn.initializers.orthogonal(math.sqrt(2.0))
-        x = nn.relu(nn.Conv(16, (8, 8), strides=(4, 4), padding="VALID", kernel_init=init)(x))
-        x = nn.relu(nn.Conv(32, (4, 4), strides=(2, 2), padding="VALID", kernel_init=init)(x))
+        for i, (features, k, s) in enumerate(((16, 8, 4), (32, 4, 2))):
+            name = f"Conv_{i}"  # as flax names nn.Conv here (a BlockConv must take the same name)
+            if self.space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
+                conv = BlockConv(features, k, s, init, use_bias=True, name=name)
+            else:
+                conv = nn.Conv(features, (k, k), strides=(s, s), padding="VALID", kernel_init=init, name=name)
+            x = nn.relu(conv(x))
         x = x.reshape(x.shape[0], -1)
         x = nn.relu(_dense(256, math.sqrt(2.0))(x))
         return x.reshape(lead + (256,))
@@ -253,7 +268,7 @@ class ActorCritic(nn.Module):
     def __call__(self, obs: jax.Array) -> NetworkOutput:
         cfg = self.config
         if resolve_torso(cfg, self.obs_ndim) == "conv":
-            features = A3CTorso()(obs)
+            features = A3CTorso(uses_space_to_depth(cfg.space_to_depth))(obs)
             policy_features, value_features = features, features
         else:
             policy_features = MLP(cfg.policy_hidden_sizes, cfg.activation, name="policy_mlp")(obs)
