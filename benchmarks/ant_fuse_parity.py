@@ -5,7 +5,7 @@ from the same state, fused against the unfused model (`fuse_static=False`), at f
 
 For each task, `--envs` envs reset by both models from the same keys (their observations compared), then stepped
 `--steps` times under the same uniform random actions by the unfused model; at each step the fused model takes
-the unfused model.s state (qpos, qvel and the solver's warm start) and the same action, and the largest |difference| of
+the unfused model's state (qpos, qvel and the solver's warm start) and the same action, and the largest |difference| of
 the two next observations (29 numbers: positions, then velocities) is recorded, as are the torso positions' alone.
 C MuJoCo's double-precision agreement is a test (`tests/test_ant.py`); this is the float32 MJX side, the same on
 every device up to its rounding. Writes `results/ant_fuse_parity_<device>.json`.

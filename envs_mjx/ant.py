@@ -16,8 +16,8 @@ Wall contacts are frictionless (condim 1, set through the walls' geom priority):
 instead of four, the largest single saving in MJX's solver. `AntMaze.contact_summary()` counts the pairs and
 contacts the walls add.
 
-Three more levers on the walls' cost are `AntMazeConfig` options, off by default (the default world is the one the
-committed ant_maze experts and sets were recorded in; `benchmarks/ant_maze_physics.py` measures each):
+Three more levers on the walls' cost are `AntMazeConfig` options, off by default (the walls of the world the
+committed ant_maze experts were trained in; `benchmarks/ant_maze_physics.py` measures each):
 
   * `wall_collision="capsules"` (another world): each interior wall collides as two horizontal capsules
     (`envs_mjx.maze.wall_capsules`), so the legs and the torso meet it through MJX's closed-form capsule-capsule and
@@ -107,7 +107,8 @@ class AntConfig:
     qpos / qvel layout, MJX's tree passes one level fewer (ant_target 0.89x -> 1.00x brax ant's env-steps/s on one
     GPU). On by default since the committed experts were re-evaluated in it (their success unchanged within a few
     episodes of 128: `experiments/results/ant_fuse_static_experts_cpu/`); False is the model they were trained and
-    their first sets recorded in (runs recorded before this default resume only with `--env.fuse-static false`)."""
+    their first sets recorded in (a `train` run recorded before this default resumes only with `--env.fuse-static false`
+and is evaluated in that model; a `learn` run or figure of an Ant task recorded before starts afresh)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the field of an impossible setting."""

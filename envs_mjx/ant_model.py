@@ -38,7 +38,7 @@ def build_ant_model(
     max_contact_points: int = -1,
     max_geom_pairs: int = -1,
     hip_walls: bool = True,
-    fuse_static: bool = False,
+    fuse_static: bool = True,
 ) -> mujoco.MjModel:
     """Compiles the ant (plus optional walls and a visual target) with the solver options MJX will run.
 

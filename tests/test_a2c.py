@@ -146,7 +146,7 @@ def test_network_shapes_and_torso_checks():
 def test_space_to_depth_conv_torso_is_the_same_model():
     """`NetworkConfig.space_to_depth`: the A3C torso's convs (biases included) as stride-1 convs of pixel blocks: the
     same parameters (names, shapes, init), outputs and gradients, on one frame and on a stack of 4; a policy saved
-    under one setting starts a run under the other, and a stage's key leaves the setting out."""
+    under one setting starts a run under the other, and the resolved configs a stage's key covers leave it out."""
     from sgd_jax.pipeline import stages
     from sgd_jax.train.policy import Policy, check_compatible
 

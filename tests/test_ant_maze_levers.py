@@ -37,7 +37,7 @@ def test_levers_are_off_by_default_and_checked():
     assert (cfg.wall_collision, cfg.max_wall_pairs, cfg.hip_wall_contacts) == ("planes", 0, True)
     model = envs_mjx.make("ant_maze").mj_model
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_NUMERIC, i) for i in range(model.nnumeric)]
-    assert "max_geom_pairs" not in names  # the default model is the committed one (tests/test_mjcf_assets.py)
+    assert "max_geom_pairs" not in names  # the default walls are the pinned ones (tests/test_mjcf_assets.py)
     with pytest.raises(ValueError, match="max_wall_pairs"):
         envs_mjx.make_config("ant_maze", max_wall_pairs=-1)
     with pytest.raises(ValueError, match="capsules"):

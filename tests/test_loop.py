@@ -118,22 +118,31 @@ def test_train_resumes_a_run_recorded_before_value_warmup_existed(tmp_path):
 
 def test_an_ant_run_recorded_with_the_hips_separate_resumes_only_in_that_model(tmp_path):
     """`fuse_static` became the Ant default after runs were recorded without the field (in the model with the hip
-    bodies separate): such a run resumes with `fuse_static=False` and is refused, by name, in the fused default."""
+    bodies separate): such a run resumes with `--env.fuse-static false` and is refused, by name, in the fused
+    default; its evaluations and exports (`load_run_config`) run in the model it trained in."""
     from sgd_jax.loop.records import check_run_dir
 
     fused = train.make_config("ant_target", "dense", "tiny")
     separate = train.make_config("ant_target", "dense", "tiny", env={"fuse_static": False})
     assert train.run_config(fused)["task_config"]["fuse_static"] is True
-    old = train.run_config(separate)
-    del old["task_config"]["fuse_static"]  # as a run of an earlier version wrote it
+    old = train.run_config(fused)
+    del old["task_config"]["fuse_static"]  # as a run of an earlier version wrote it: no such field, env {}
+    assert old["train"]["env"] == {}
     (tmp_path / "config.json").write_text(json.dumps(old))
     assert check_run_dir(tmp_path, train.run_config(separate), resume=True, defaults=train.ADDED_SETTINGS) is not None
     with pytest.raises(ValueError, match=r"cannot resume.*task_config\.fuse_static"):
         check_run_dir(tmp_path, train.run_config(fused), resume=True, defaults=train.ADDED_SETTINGS)
+    assert train.load_run_config(tmp_path).env == {"fuse_static": False}
     old["task_config"]["fuse_static"] = False  # recorded after the field existed, before the default changed
     (tmp_path / "config.json").write_text(json.dumps(old))
     with pytest.raises(ValueError, match=r"task_config\.fuse_static"):
         check_run_dir(tmp_path, train.run_config(fused), resume=True, defaults=train.ADDED_SETTINGS)
+    assert check_run_dir(tmp_path, train.run_config(separate), resume=True, defaults=train.ADDED_SETTINGS) is not None
+    assert train.load_run_config(tmp_path).env == {"fuse_static": False}
+    (tmp_path / "config.json").write_text(json.dumps(train.run_config(fused)))  # a run of today's default
+    assert train.load_run_config(tmp_path).env == {"fuse_static": True}
+    with pytest.raises(ValueError, match=r"task_config\.fuse_static"):
+        check_run_dir(tmp_path, train.run_config(separate), resume=True, defaults=train.ADDED_SETTINGS)
 
 
 @pytest.mark.jit

@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DIGESTS = Path(__file__).with_name("data") / "mjmodel_digests.json"
 ASSETS = ROOT / "envs_mjx" / "assets"
 
-#: case name -> (task, config overrides): every task's default and the non-default settings that reach the MJCF.
+#: case name -> (task, config overrides): every task's default (the Ant's with the hips separate, below) and the
+#: non-default settings that reach the MJCF.
 #: The Ant cases keep `fuse_static=False`: the string MJCF had the hip bodies separate (the default merges them since,
 #: `tests/test_ant.py` checks that model against this one).
 CASES: dict[str, tuple[str, dict]] = {
@@ -181,7 +182,9 @@ def _record(source: str) -> None:
         }
         for case, (task, overrides) in CASES.items()
     }
+    kept = json.loads(DIGESTS.read_text()).get("note") if DIGESTS.exists() else None
     doc = {
+        **({"note": kept} if kept else {}),
         "produced_by": source,
         "mujoco": mujoco.__version__,
         "digest": "sha256, first 16 hex digits: tests/test_mjcf_assets.py (_hash, model_digests, env_digests); a "

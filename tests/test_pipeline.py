@@ -35,6 +35,16 @@ def test_a_subgoal_stage_key_leaves_out_what_gives_the_same_model():
     assert resolved["subgoals"]["n_goals"] == 4 and "conv_fc" in resolved["subgoals"]
 
 
+def test_an_ant_stage_key_covers_the_ant_model():
+    """A task field whose default changed (`CHANGED_TASK_DEFAULTS`: the Ant's `fuse_static`) is resolved into the
+    stage's env, so an Ant stage built in the model with the hips separate (its recorded evaluations in that
+    model) is not reused under the fused default; tasks without the field keep their keys."""
+    assert stages._resolved("bc", {"task": "ant_target", "preset": "tiny"})["env"] == {"fuse_static": True}
+    separate = {"task": "ant_target", "preset": "tiny", "env": {"fuse_static": False}}
+    assert stages._resolved("bc", separate)["env"] == {"fuse_static": False}
+    assert stages._resolved("bc", {"task": "ball_maze", "preset": "tiny"})["env"] == {}
+
+
 def test_stage_key_is_canonical_and_names_set_and_settings():
     a = stages.stage_key("bc", {"task": "t", "env": {"b": 1, "a": (1, 2)}}, "f1")
     assert a == stages.stage_key("bc", {"env": {"a": [1, 2], "b": 1}, "task": "t"}, "f1")  # key order, tuples

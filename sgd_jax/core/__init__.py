@@ -16,6 +16,7 @@ _WHERE = {
     "atomic_write_bytes": "atomic",
     "atomic_write_text": "atomic",
     "BlockConv": "conv",
+    "SAME_MODEL_FIELDS": "conv",
     "space_to_depth_applies": "conv",
     "space_to_depth_conv": "conv",
     "uses_space_to_depth": "conv",

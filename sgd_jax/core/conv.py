@@ -19,7 +19,12 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-__all__ = ["BlockConv", "space_to_depth_applies", "space_to_depth_conv", "uses_space_to_depth"]
+__all__ = ["SAME_MODEL_FIELDS", "BlockConv", "space_to_depth_applies", "space_to_depth_conv", "uses_space_to_depth"]
+
+#: Config fields that choose how a model is computed, not the model (`space_to_depth` of `NetworkConfig`,
+#: `SubgoalConfig`, `SVDDConfig`): a model saved under one value loads under another, and a pipeline stage's key
+#: leaves them out of the configs it covers (stages built before they existed keep their keys).
+SAME_MODEL_FIELDS = ("space_to_depth",)
 
 
 def space_to_depth_applies(size: tuple[int, int], kernel: int, stride: int) -> bool:

@@ -83,7 +83,7 @@ PAPER_SETS = {
     "ant_maze_optimal": ("ant_maze", 400),
     "ant_maze_suboptimal": ("ant_maze_early", 400),
     "ball_maze_rl": ("ball_maze", 400),
-    # the faster RL expert (ball_maze_ft trained on at discount 0.97): not yet the figures' default set
+    # the faster RL expert (ball_maze_ft trained on at discounts 0.97, then 0.95): not yet the figures' default set
     "ball_maze_rl_fast": ("ball_maze_fast", 400),
 }
 """The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s): actions

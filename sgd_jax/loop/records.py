@@ -76,9 +76,9 @@ def check_run_dir(run_dir: Path, config: dict, resume: bool, defaults: Mapping[s
     Raises ValueError for a file in its place, a config.json that does not parse or (on resume) differs from
     `config` outside its runtime section, and FileExistsError for a fresh run into a directory that holds one.
     `defaults` (dotted keys of `config`, as `config_diff` names them): a key the old config.json lacks whose value
-    in `config` is its value here (a
-    setting added to the code since the run started, left at the default that trains as the run did) is not a
-    difference. Only settings whose default reproduces the code's behaviour before them belong in `defaults`.
+    in `config` is its value here (a setting added to the code since the run started, at the value that trains as
+    the run did) is not a difference. Only values that reproduce the code's behaviour before the setting existed
+    belong in `defaults` (usually its default; for a default changed since, the old value).
     """
     if run_dir.exists() and not run_dir.is_dir():
         raise InputFileError(run_dir, "is a file, not a run directory")

@@ -33,6 +33,7 @@ from typing import Any
 
 from sgd_jax import data
 from sgd_jax.core.atomic import atomic_write_text
+from sgd_jax.core.conv import SAME_MODEL_FIELDS
 from sgd_jax.core.files import read_json
 from sgd_jax.core.jsonable import jsonable
 from sgd_jax.core.locks import exclusive
@@ -109,12 +110,6 @@ def _subgoals(
     return out["scores"]
 
 
-#: Config fields that change how a model is computed, not the model (:attr:`SubgoalConfig.space_to_depth`,
-#: ``NetworkConfig.space_to_depth``): left out of the resolved configs a stage's key covers, so that the stages built
-#: before they existed keep their keys.
-_SAME_MODEL = ("space_to_depth",)
-
-
 def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
     """What a stage's settings expand to (the presets' full configs), so that a preset whose values change makes
     another stage rather than reusing one built under the old values."""
@@ -126,7 +121,7 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
         sv = None if s.get("svdd") is False else svdd.SVDDConfig.preset(s["preset"], **dict(s.get("svdd") or {}))
 
         def model(config: Any) -> dict:  # the program's choices that give the same model do not name the stage
-            return {k: v for k, v in dataclasses.asdict(config).items() if k not in _SAME_MODEL}
+            return {k: v for k, v in dataclasses.asdict(config).items() if k not in SAME_MODEL_FIELDS}
 
         return {"subgoals": model(cfg), "svdd": None if sv is None else model(sv)}
     from sgd_jax import train
@@ -140,10 +135,13 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
         a2c=dict(s.get("a2c", {})),
         train=dict(s.get("train", {})),
     )
+    env = dict(run.env)  # the overrides, and each task field whose default changed at its value (the Ant's model)
+    defaults = {f.name: f.default for f in dataclasses.fields(train.task_config_class(s["task"]))}
+    env.update({k: defaults[k] for k in train.CHANGED_TASK_DEFAULTS if k in defaults and k not in env})
     out: dict[str, Any] = {
-        "network": {k: v for k, v in dataclasses.asdict(run.network).items() if k not in _SAME_MODEL},
+        "network": {k: v for k, v in dataclasses.asdict(run.network).items() if k not in SAME_MODEL_FIELDS},
         "a2c": dataclasses.asdict(run.a2c),
-        "env": dict(run.env),
+        "env": env,
     }
     if s.get("train"):  # a stage of train fields (BC's frame stack) resolves them; one without keeps its old key
         out["train"] = {k: getattr(run, k) for k in sorted(s["train"])}

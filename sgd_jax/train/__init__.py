@@ -25,6 +25,7 @@ from envs_mjx.wrappers import RESET_MODES
 from sgd_jax.core.config import PRESETS
 from sgd_jax.train import evaluate, policy
 from sgd_jax.train.config import (
+    CHANGED_TASK_DEFAULTS,
     FAST_COMPILE,
     PRESET_SECTIONS,
     RUN_LENGTH_FIELDS,
@@ -51,6 +52,7 @@ from sgd_jax.train.tasks import all_tasks, make_env, task_config_class
 
 __all__ = [
     "ADDED_SETTINGS",
+    "CHANGED_TASK_DEFAULTS",
     "FAST_COMPILE",
     "PRESETS",
     "PRESET_SECTIONS",

@@ -18,7 +18,7 @@ from sgd_jax.agents.a2c.networks import NetworkConfig
 from sgd_jax.core.config import PRESETS, from_fields, replace_checked
 from sgd_jax.core.config import preset as lookup_preset
 from sgd_jax.core.files import TRAINING_RUN, InputFileError, read_json, require_dir
-from sgd_jax.train.tasks import all_tasks
+from sgd_jax.train.tasks import all_tasks, task_config_class
 
 #: XLA options that halve CPU compile times for slower code: for programs that run once (init) or briefly (tiny).
 FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
@@ -264,6 +264,25 @@ RUN_LENGTH_FIELDS = ("total_steps", "devices", "time_limit")
 
 RUN_CONFIG_KIND = "training-run config"
 
+#: Task-config fields whose default changed after runs were recorded: field -> the value every run recorded before
+#: the field existed ran at (a run's config.json holds its task's full config under "task_config"). The Ant tasks'
+#: `fuse_static` became True; the runs before it had the hip bodies separate.
+CHANGED_TASK_DEFAULTS = {"fuse_static": False}
+
+
+def recorded_env(train_dict: dict, task_config: dict | None) -> dict:
+    """A recorded run's env overrides with each `CHANGED_TASK_DEFAULTS` field it did not override set to the value
+    it ran at (its recorded task config's, or the old default when the record predates the field), so that a run
+    is evaluated, exported and resumed in the model it trained in."""
+    env = dict(train_dict.get("env") or {})
+    if task_config is None:
+        return env
+    fields = {f.name for f in dataclasses.fields(task_config_class(train_dict["task"]))}
+    for name, old in CHANGED_TASK_DEFAULTS.items():
+        if name in fields and name not in env:
+            env[name] = task_config.get(name, old)
+    return env
+
 
 def load_run_config(run_dir: str | Path, *, user: str = "this command") -> TrainConfig:
     """The TrainConfig a training run directory was trained with (from its config.json).
@@ -278,6 +297,7 @@ def load_run_config(run_dir: str | Path, *, user: str = "this command") -> Train
     try:
         train_dict = dict(data["train"])
         train_dict.setdefault("total_steps", TrainConfig.total_steps)
+        train_dict["env"] = recorded_env(train_dict, data.get("task_config"))
         return TrainConfig.from_dict(train_dict)
     except (KeyError, TypeError, ValueError) as exc:
         raise InputFileError(path, f"not a valid {RUN_CONFIG_KIND} ({type(exc).__name__}: {exc})") from None

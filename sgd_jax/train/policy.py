@@ -20,6 +20,7 @@ from flax import serialization
 
 from envs_mjx.spec import obs_spec
 from sgd_jax.core.atomic import atomic_write_bytes, atomic_write_text
+from sgd_jax.core.conv import SAME_MODEL_FIELDS
 from sgd_jax.core.files import read_json, read_msgpack
 from sgd_jax.train.config import RUN_LENGTH_FIELDS, TrainConfig
 from sgd_jax.train.network import policy_network, policy_template
@@ -115,15 +116,13 @@ def load_policy(name_or_path: str | os.PathLike[str]) -> Policy:
     return Policy(cfg=cfg, params=params, obs_stats=stats, meta=dict(info.get("meta", {})))
 
 
-#: Network fields that choose how the same model is computed (`NetworkConfig.space_to_depth`), not the model: a
-#: policy saved under one value starts a run under another.
-_SAME_MODEL = ("space_to_depth",)
-
-
 def _differences(a: Any, b: Any) -> list[str]:
-    """Names of the fields of dataclass `a` whose values differ in `b` (other than `_SAME_MODEL`'s)."""
+    """Names of the fields of dataclass `a` whose values differ in `b`, other than those that choose how the same
+    model is computed (`SAME_MODEL_FIELDS`: a policy saved under one value starts a run under another)."""
     return [
-        f.name for f in dataclasses.fields(a) if f.name not in _SAME_MODEL and getattr(a, f.name) != getattr(b, f.name)
+        f.name
+        for f in dataclasses.fields(a)
+        if f.name not in SAME_MODEL_FIELDS and getattr(a, f.name) != getattr(b, f.name)
     ]
 
 

@@ -140,7 +140,10 @@ def pretrain(
         run_dir=run_dir,
         total_units=bc_cfg.iterations,
         config=config,
-        config_defaults={"pretrain.policy.network.space_to_depth": None},  # added since: older runs resume
+        config_defaults={  # added since: older runs resume
+            "pretrain.policy.network.space_to_depth": None,
+            "pretrain.policy.a2c.value_warmup_updates": 0,
+        },
         resume=resume,
         seed=seed,
         progress=progress,

@@ -24,7 +24,7 @@ from envs_mjx.wrappers import wrap_for_training
 from sgd_jax import loop, methods
 from sgd_jax.agents import a2c
 from sgd_jax.core.types import Transition
-from sgd_jax.train.config import FAST_COMPILE, RUN_LENGTH_FIELDS, TrainConfig
+from sgd_jax.train.config import CHANGED_TASK_DEFAULTS, FAST_COMPILE, RUN_LENGTH_FIELDS, TrainConfig
 from sgd_jax.train.episodes import policy_rollout, summarise_eval
 from sgd_jax.train.network import empty_stats, policy_network, policy_template
 from sgd_jax.train.policy import init_from_policy
@@ -238,15 +238,16 @@ def run_config(cfg: TrainConfig) -> dict:
     return {"train": d, "task_config": dataclasses.asdict(env.config), "runtime": cfg.layout()}
 
 
-#: Settings added to the code after runs were recorded without them, at the default that trains as those runs did
-#: (dotted keys of `run_config`): a resumed run whose config.json lacks one takes it at this value. Only a setting
-#: whose default reproduces the behaviour from before it existed belongs here.
+#: Settings added to the code after runs were recorded without them, at the value that trains as those runs did
+#: (dotted keys of `run_config`): a resumed run whose config.json lacks one takes it at this value. Mostly the new
+#: setting's default; for a task field whose default changed since (`CHANGED_TASK_DEFAULTS`: the Ant's
+#: `fuse_static`), the old value, both in the task config and as an override: a run recorded before it resumes only
+#: in the model it trained in (`--env.fuse-static false`), which `load_run_config` also gives its evaluations.
 ADDED_SETTINGS = {
     "train.a2c.value_warmup_updates": 0,
     "train.network.space_to_depth": None,
-    # the Ant tasks' hip bodies were separate bodies before the field existed (a run recorded then resumes only with
-    # --env.fuse-static false: the model it trained in)
-    "task_config.fuse_static": False,
+    **{f"task_config.{name}": old for name, old in CHANGED_TASK_DEFAULTS.items()},
+    **{f"train.env.{name}": old for name, old in CHANGED_TASK_DEFAULTS.items()},
 }
 
 
