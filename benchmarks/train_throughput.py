@@ -69,6 +69,7 @@ from _brax_compat import BRAX_POLICY, BRAX_VALUE, PPOSettings  # noqa: E402
 from _common import CompileLog, device_tag, write_json  # noqa: E402
 
 from sgd_jax import loop, train  # noqa: E402
+from sgd_jax.core.conv import uses_space_to_depth  # noqa: E402
 
 #: Contenders whose rate is our A2C's (against which the peers are compared).
 OURS = ("a2c_loop", "a2c_chunk")
@@ -94,10 +95,11 @@ def _versions() -> dict:
 
 def a2c_config(
     task: str, num_envs: int, unroll: int, updates_per_chunk: int, reset_mode: str, env: dict | None = None,
-    frame_stack: int = 1,
+    frame_stack: int = 1, space_to_depth: bool | None = None,
 ) -> train.TrainConfig:  # fmt: skip
     """Our A2C (method dense, default preset) with brax PPO's network sizes, as this benchmark runs it (`env`:
-    overrides of the task's config; `frame_stack`: frames the policy sees)."""
+    overrides of the task's config; `frame_stack`: frames the policy sees; `space_to_depth`: the conv torso's
+    `NetworkConfig.space_to_depth`, None its default)."""
     return train.make_config(
         task,
         "dense",
@@ -110,7 +112,12 @@ def a2c_config(
             "frame_stack": frame_stack,
         },
         a2c={"num_envs": num_envs, "unroll_length": unroll},
-        network={"policy_hidden_sizes": BRAX_POLICY, "value_hidden_sizes": BRAX_VALUE, "activation": "swish"},
+        network={
+            "policy_hidden_sizes": BRAX_POLICY,
+            "value_hidden_sizes": BRAX_VALUE,
+            "activation": "swish",
+            "space_to_depth": space_to_depth,
+        },
         env=dict(env or {}),
     )
 
@@ -413,14 +420,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--obs", default=None, help="the task's obs_type (--env.obs_type), e.g. pixels on ball_maze")
     parser.add_argument("--frame-stack", type=int, default=1, help="frames the policy sees (TrainConfig.frame_stack)")
+    parser.add_argument(
+        "--space-to-depth", default="auto", choices=("auto", "on", "off"),
+        help="pixel policies: the conv torso's NetworkConfig.space_to_depth (auto: on but on the CPU)",
+    )  # fmt: skip
     parser.add_argument("--out", default=None, help="output JSON path")
     args = parser.parse_args(argv)
     if args.ppo_epochs < 4 or not 0 <= args.ppo_warmup_epochs < args.ppo_epochs:
         parser.error("--ppo-epochs must be >= 4 and --ppo-warmup-epochs in [0, --ppo-epochs)")
 
     env = {"obs_type": args.obs} if args.obs else {}
+    s2d = {"auto": None, "on": True, "off": False}[args.space_to_depth]
     cfg = a2c_config(
-        args.task, args.num_envs, args.unroll, args.updates_per_chunk, args.reset_mode, env, args.frame_stack
+        args.task, args.num_envs, args.unroll, args.updates_per_chunk, args.reset_mode, env, args.frame_stack, s2d
     )
     task = train.make_env(cfg.task, cfg.env)
     settings = PPOSettings(num_envs=args.num_envs, unroll_length=args.unroll)
@@ -438,6 +450,7 @@ def main(argv: list[str] | None = None) -> int:
         "updates_per_chunk": args.updates_per_chunk,
         "reset_mode": args.reset_mode,
         "env": env,
+        "space_to_depth": {"requested": args.space_to_depth, "used": uses_space_to_depth(s2d)},
         "frame_stack": args.frame_stack,
         "steps_requested": args.steps,
         "ppo_epochs": args.ppo_epochs,
