@@ -13,13 +13,24 @@ CPU it is slower, hence :func:`uses_space_to_depth`'s default.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-__all__ = ["SAME_MODEL_FIELDS", "BlockConv", "space_to_depth_applies", "space_to_depth_conv", "uses_space_to_depth"]
+__all__ = [
+    "A3C_CONV_LAYERS",
+    "SAME_MODEL_FIELDS",
+    "BlockConv",
+    "conv_stack",
+    "space_to_depth_applies",
+    "space_to_depth_conv",
+    "uses_space_to_depth",
+]
+
+#: The A3C conv torso's layers, (features, kernel size, stride), "VALID" padding: conv 16 8x8/4, conv 32 4x4/2.
+A3C_CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 8, 4), (32, 4, 2))
 
 #: Config fields that choose how a model is computed, not the model (`space_to_depth` of `NetworkConfig`,
 #: `SubgoalConfig`, `SVDDConfig`): a model saved under one value loads under another, and a pipeline stage's key
@@ -78,3 +89,28 @@ class BlockConv(nn.Module):
         if self.use_bias:
             y = y + self.param("bias", self.bias_init, (self.features,), jnp.float32)
         return y
+
+
+def conv_stack(
+    x: jax.Array,
+    layers: Sequence[tuple[int, int, int]],
+    *,
+    kernel_init: Callable[..., jax.Array],
+    use_bias: bool,
+    space_to_depth: bool,
+) -> jax.Array:
+    """ReLU(conv) for each (features, kernel, stride) of `layers` on images `x` `[N, H, W, C]`, VALID, named `Conv_i`
+    as flax names `nn.Conv` layers (call it inside a module's compact `__call__`: the layers are its submodules).
+    With `space_to_depth`, each layer whose stride divides its kernel and its input's sides is a :class:`BlockConv`
+    (the same parameters)."""
+    for i, (features, k, s) in enumerate(layers):
+        name = f"Conv_{i}"  # one name for both kinds: a saved model loads under either setting
+        if space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
+            conv = BlockConv(features, k, s, kernel_init, use_bias=use_bias, name=name)
+        else:
+            conv = nn.Conv(
+                features, (k, k), strides=(s, s), padding="VALID", use_bias=use_bias, kernel_init=kernel_init,
+                name=name,
+            )  # fmt: skip
+        x = nn.relu(conv(x))
+    return x

@@ -135,13 +135,10 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
         a2c=dict(s.get("a2c", {})),
         train=dict(s.get("train", {})),
     )
-    env = dict(run.env)  # the overrides, and each task field whose default changed at its value (the Ant's model)
-    defaults = {f.name: f.default for f in dataclasses.fields(train.task_config_class(s["task"]))}
-    env.update({k: defaults[k] for k in train.CHANGED_TASK_DEFAULTS if k in defaults and k not in env})
     out: dict[str, Any] = {
         "network": {k: v for k, v in dataclasses.asdict(run.network).items() if k not in SAME_MODEL_FIELDS},
         "a2c": dataclasses.asdict(run.a2c),
-        "env": env,
+        "env": train.pin_changed_defaults(s["task"], run.env),  # the overrides and the Ant's model
     }
     if s.get("train"):  # a stage of train fields (BC's frame stack) resolves them; one without keeps its old key
         out["train"] = {k: getattr(run, k) for k in sorted(s["train"])}

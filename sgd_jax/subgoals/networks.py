@@ -19,7 +19,13 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from sgd_jax.core.conv import BlockConv, space_to_depth_applies, space_to_depth_conv, uses_space_to_depth
+from sgd_jax.core.conv import (
+    A3C_CONV_LAYERS,
+    conv_stack,
+    space_to_depth_applies,
+    space_to_depth_conv,
+    uses_space_to_depth,
+)
 from sgd_jax.data.observations import ObsTransform
 from sgd_jax.subgoals.config import SubgoalConfig
 
@@ -68,7 +74,7 @@ class MLPTorso(nn.Module):
 
 
 #: The conv torso's layers: (features, kernel size, stride), "VALID" padding.
-CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 8, 4), (32, 4, 2))
+CONV_LAYERS: tuple[tuple[int, int, int], ...] = A3C_CONV_LAYERS
 
 
 def conv_min_size(layers: Sequence[tuple[int, int, int]] = CONV_LAYERS) -> int:
@@ -98,15 +104,7 @@ class ConvTorso(nn.Module):
         lead = x.shape[:-3]
         x = x.reshape((-1, *x.shape[-3:]))
         init = nn.initializers.xavier_uniform()
-        for i, (features, k, s) in enumerate(CONV_LAYERS):
-            name = f"Conv_{i}"  # as flax names them (both kinds: a layer of each must not take the same name)
-            if self.space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
-                conv = BlockConv(features, k, s, init, name=name)
-            else:
-                conv = nn.Conv(
-                    features, (k, k), strides=(s, s), padding="VALID", use_bias=False, kernel_init=init, name=name
-                )
-            x = nn.relu(conv(x))
+        x = conv_stack(x, CONV_LAYERS, kernel_init=init, use_bias=False, space_to_depth=self.space_to_depth)
         x = nn.relu(nn.Dense(self.fc, use_bias=False, kernel_init=init)(x.reshape((x.shape[0], -1))))
         return x.reshape((*lead, self.fc))
 

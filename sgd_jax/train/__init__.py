@@ -32,6 +32,7 @@ from sgd_jax.train.config import (
     TrainConfig,
     load_run_config,
     make_config,
+    pin_changed_defaults,
     preset_overrides,
 )
 from sgd_jax.train.episodes import policy_rollout, summarise_eval
@@ -73,6 +74,7 @@ __all__ = [
     "init_state",
     "load_run_config",
     "make_config",
+    "pin_changed_defaults",
     "make_env",
     "make_train",
     "obs_spec",

@@ -270,18 +270,17 @@ RUN_CONFIG_KIND = "training-run config"
 CHANGED_TASK_DEFAULTS = {"fuse_static": False}
 
 
-def recorded_env(train_dict: dict, task_config: dict | None) -> dict:
-    """A recorded run's env overrides with each `CHANGED_TASK_DEFAULTS` field it did not override set to the value
-    it ran at (its recorded task config's, or the old default when the record predates the field), so that a run
-    is evaluated, exported and resumed in the model it trained in."""
-    env = dict(train_dict.get("env") or {})
-    if task_config is None:
-        return env
-    fields = {f.name for f in dataclasses.fields(task_config_class(train_dict["task"]))}
+def pin_changed_defaults(task: str, env: dict, recorded: dict | None = None) -> dict:
+    """`env` (task-config overrides) with each `CHANGED_TASK_DEFAULTS` field of `task`'s config that it leaves to
+    the default set explicitly: to its value in `recorded` (a run's recorded task config; the old value when the
+    record predates the field), so that a run is evaluated, exported and resumed in the model it trained in, or
+    without `recorded` to today's default, so that a stage's key names the model."""
+    fields = {f.name: f.default for f in dataclasses.fields(task_config_class(task))}
+    out = dict(env)
     for name, old in CHANGED_TASK_DEFAULTS.items():
-        if name in fields and name not in env:
-            env[name] = task_config.get(name, old)
-    return env
+        if name in fields and name not in out:
+            out[name] = fields[name] if recorded is None else recorded.get(name, old)
+    return out
 
 
 def load_run_config(run_dir: str | Path, *, user: str = "this command") -> TrainConfig:
@@ -297,7 +296,9 @@ def load_run_config(run_dir: str | Path, *, user: str = "this command") -> Train
     try:
         train_dict = dict(data["train"])
         train_dict.setdefault("total_steps", TrainConfig.total_steps)
-        train_dict["env"] = recorded_env(train_dict, data.get("task_config"))
+        recorded = data.get("task_config")
+        if recorded is not None:
+            train_dict["env"] = pin_changed_defaults(train_dict["task"], train_dict.get("env") or {}, recorded)
         return TrainConfig.from_dict(train_dict)
     except (KeyError, TypeError, ValueError) as exc:
         raise InputFileError(path, f"not a valid {RUN_CONFIG_KIND} ({type(exc).__name__}: {exc})") from None

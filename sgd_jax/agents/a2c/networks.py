@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from sgd_jax.core.conv import BlockConv, space_to_depth_applies, uses_space_to_depth
+from sgd_jax.core.conv import A3C_CONV_LAYERS, conv_stack, uses_space_to_depth
 
 TORSOS = ("auto", "mlp", "conv")
 SQUASHES = ("tanh", "clip")
@@ -228,13 +228,7 @@ class A3CTorso(nn.Module):
         lead = x.shape[:-3]
         x = x.reshape((-1,) + x.shape[-3:]).astype(jnp.float32) / 255.0
         init = nn.initializers.orthogonal(math.sqrt(2.0))
-        for i, (features, k, s) in enumerate(((16, 8, 4), (32, 4, 2))):
-            name = f"Conv_{i}"  # as flax names nn.Conv here (a BlockConv must take the same name)
-            if self.space_to_depth and space_to_depth_applies(x.shape[1:3], k, s):
-                conv = BlockConv(features, k, s, init, use_bias=True, name=name)
-            else:
-                conv = nn.Conv(features, (k, k), strides=(s, s), padding="VALID", kernel_init=init, name=name)
-            x = nn.relu(conv(x))
+        x = conv_stack(x, A3C_CONV_LAYERS, kernel_init=init, use_bias=True, space_to_depth=self.space_to_depth)
         x = x.reshape(x.shape[0], -1)
         x = nn.relu(_dense(256, math.sqrt(2.0))(x))
         return x.reshape(lead + (256,))
