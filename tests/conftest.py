@@ -25,6 +25,17 @@ import jax
 import pytest
 from _eager import eager, unoptimized
 
+# XLA's CPU code generator with its older, direct LLVM emitters instead of the MLIR fusion emitters, set before
+# the backend starts (it reads XLA_FLAGS then), so the test processes and every subprocess they start inherit it:
+# the same programs, compiled in less time on a 2-core CPU (an unjitted ant reset, ~1,200 primitives: 99 -> 56 s; a
+# jitted vmapped ant step 19 -> 16 s), the same results to float rounding. ``SGD_JAX_TEST_FUSION_EMITTERS=1`` keeps
+# XLA's default.
+_FLAG = "--xla_cpu_use_fusion_emitters=false"
+if os.environ.get("SGD_JAX_TEST_FUSION_EMITTERS", "0") != "1" and "xla_cpu_use_fusion_emitters" not in os.environ.get(
+    "XLA_FLAGS", ""
+):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FLAG}".strip()
+
 jax.config.update("jax_disable_jit", True)
 
 

@@ -27,7 +27,16 @@ def jitted(task: str) -> dict:
 
 
 def stack(*states):
-    return jax.tree.map(lambda *x: jp.stack(x), *states)
+    """The states stacked on a batch axis, every leaf committed to the device: a reset's constants are uncommitted
+    arrays and a step's outputs committed ones, which jit tells apart (a second program for the same step)."""
+    device = jax.devices()[0]
+    return jax.tree.map(lambda *x: jax.device_put(jp.stack(x), device), *states)
+
+
+def batch_action(a):
+    """`a` for every env of the batch, strongly typed (`astype`), as every jitted step in this file gets its actions:
+    a weakly typed action (`jp.full(8, 0.3)`) would compile the step a second time."""
+    return jp.stack([a] * BATCH).astype(jp.float32)
 
 
 def unstack(states, i):
@@ -53,7 +62,7 @@ def jitted_rollout(task: str) -> dict:
     fns = jitted(task)
     states = [fns["reset"](jax.random.PRNGKey(7))]
     for a in ACTIONS:
-        states.append(unstack(fns["vstep"](stack(*[states[-1]] * BATCH), jp.stack([a] * BATCH)), 0))
+        states.append(unstack(fns["vstep"](stack(*[states[-1]] * BATCH), batch_action(a)), 0))
     return {"env": fns["env"], "states": states, "actions": ACTIONS}
 
 
@@ -156,14 +165,17 @@ def test_jitted_and_unjitted_steps_agree(task):
     np.testing.assert_allclose(s0.obs, roll["states"][0].obs, rtol=1e-5, atol=1e-6)
     for i, a in enumerate(roll["actions"]):
         batch = stack(*[roll["states"][i]] * BATCH)  # the same input state for both
-        s_jit = unstack(fns["vstep"](batch, jp.stack([a] * BATCH)), 0)
+        s_jit = unstack(fns["vstep"](batch, batch_action(a)), 0)
         np.testing.assert_allclose(s_jit.obs, roll["states"][i + 1].obs, rtol=1e-4, atol=1e-4)
         assert float(s_jit.done) == float(roll["states"][i + 1].done)
-        # each step's output has the reset's structure, dtypes and weak types, also from the weakly typed
-        # `jp.full(8, 0.3)`: a jitted step fed its own output compiles no second program
-        assert jax.tree.structure(s_jit) == jax.tree.structure(s0)
-        types = [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(s_jit)]
-        assert types == [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(s0)], f"action {i}"
+        # each step's output has the reset's structure, dtypes and weak types, jitted and unjitted (the unjitted
+        # step also from the weakly typed `jp.full(8, 0.3)`): a jitted step fed its own output compiles no second
+        # program
+        want = [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(s0)]
+        for out in (s_jit, roll["states"][i + 1]):
+            assert jax.tree.structure(out) == jax.tree.structure(s0)
+            assert [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(out)] == want, f"action {i}"
+    assert fns["vstep"]._cache_size() == 1  # both actions, both input states: one program
 
 
 def test_bad_action_shape_is_a_clear_error():

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_one_and_four_devices_train_the_same_tiny_run():
     env = {
         **os.environ,
-        "XLA_FLAGS": "--xla_force_host_platform_device_count=4",
+        "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4".strip(),
         "JAX_PLATFORMS": "cpu",
         "PYTHONPATH": str(ROOT),
     }

@@ -103,7 +103,8 @@ def test_num_envs_not_divisible_by_device_count_fails():
         "import sys; from sgd_jax.cli import train; "
         "sys.exit(train.main(['--task', 'point_mass', '--preset', 'tiny', '--a2c.num_envs', '3', '--run-dir', 'x']))"
     )
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()  # keeps conftest's
+    env = {**os.environ, "XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2, proc.stderr
     assert "a2c.num_envs (3) must be divisible by the device count (2)" in proc.stderr
