@@ -8,6 +8,7 @@ primitive first dispatched inside `eager()` keeps that executable when dispatche
 """
 
 import contextlib
+import os
 
 import jax
 
@@ -26,3 +27,8 @@ def unoptimized(disable_jit: bool = False):
 
 def eager():
     return unoptimized(disable_jit=True)
+
+
+def xla_flags_with(*flags: str) -> str:
+    """`XLA_FLAGS` for a subprocess: this process's (the suite's own, `tests/conftest.py`) with `flags` added."""
+    return " ".join(filter(None, (os.environ.get("XLA_FLAGS", ""), *flags)))

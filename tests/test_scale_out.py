@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _eager import xla_flags_with
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -15,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_one_and_four_devices_train_the_same_tiny_run():
     env = {
         **os.environ,
-        "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4".strip(),
+        "XLA_FLAGS": xla_flags_with("--xla_force_host_platform_device_count=4"),
         "JAX_PLATFORMS": "cpu",
         "PYTHONPATH": str(ROOT),
     }

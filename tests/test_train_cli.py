@@ -11,6 +11,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from _eager import xla_flags_with
 
 from sgd_jax import loop, methods, train
 from sgd_jax.cli import evaluate as evaluate_cli
@@ -103,7 +104,7 @@ def test_num_envs_not_divisible_by_device_count_fails():
         "import sys; from sgd_jax.cli import train; "
         "sys.exit(train.main(['--task', 'point_mass', '--preset', 'tiny', '--a2c.num_envs', '3', '--run-dir', 'x']))"
     )
-    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()  # keeps conftest's
+    flags = xla_flags_with("--xla_force_host_platform_device_count=2")
     env = {**os.environ, "XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2, proc.stderr
