@@ -251,3 +251,36 @@ def test_value_cli_refuses_bad_input_before_writing(tmp_path, capsys):
     for method in ("value_reward", "aggrevated"):
         argv = f"--task ant_target --method {method} --reward-kw model_dir=runs/v --init-policy runs/bc --seeds 3"
         train_cli.build_parser("ant_target").parse_args(argv.split())
+
+
+@pytest.mark.jit  # eager flax convolutions are slow on a CPU
+def test_space_to_depth_value_torso_is_the_same_model(tmp_path):
+    """`ValueConfig.space_to_depth`: V_hat's A3C conv torso as stride-1 convolutions of pixel blocks holds the same
+    parameters and gives the same values (a frame and a stack of 4); a model saved under one setting loads under the
+    other, and a value stage's key leaves the setting out."""
+    from sgd_jax.pipeline import stages
+
+    rng = np.random.default_rng(0)
+    for channels in (3, 12):
+        frames = jnp.asarray(rng.integers(0, 256, (3, 84, 84, channels)), jnp.uint8)
+        plain, blocks = (value.make_network(value.ValueConfig(space_to_depth=on), (84, 84, channels)) for on in (0, 1))
+        assert (plain.space_to_depth, blocks.space_to_depth) == (False, True)
+        params = jax.jit(plain.init)(jax.random.PRNGKey(1), frames[0])
+        same = jax.tree.map(np.array_equal, params, jax.jit(blocks.init)(jax.random.PRNGKey(1), frames[0]))
+        assert all(jax.tree.leaves(same)) and "bias" in params["params"]["A3CTorso_0"]["Conv_0"]
+        params = jax.tree.map(lambda x: x + 0.01 * jnp.sign(x + 0.5), params)  # non-zero biases
+        a, b = jax.jit(plain.apply)(params, frames), jax.jit(blocks.apply)(params, frames)
+        assert a.shape == (3,) and float(jnp.std(a)) > 0
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-5, atol=1e-5)
+    on = value.ValueConfig(space_to_depth=True)
+    stats = value.fit_statistics(jnp.zeros((2, 84, 84, 12), jnp.uint8), on)
+    save_model(tmp_path / "v", ValueModel(cfg=on, task="ball_maze", obs_shape=(84, 84, 12), gamma=GAMMA,
+                                          params=params, obs_stats=stats))  # fmt: skip
+    meta = json.loads((tmp_path / "v" / "value.json").read_text())
+    meta["value"].pop("space_to_depth")  # a model saved before the setting existed
+    (tmp_path / "v" / "value.json").write_text(json.dumps(meta))
+    loaded = load_model(tmp_path / "v")
+    assert loaded.cfg.space_to_depth is None
+    assert value.make_network(loaded.cfg, loaded.obs_shape).space_to_depth == (jax.default_backend() != "cpu")
+    resolved = stages._resolved("value", {"task": "ball_maze", "preset": "tiny", "value": {"space_to_depth": True}})
+    assert "space_to_depth" not in resolved["value"] and "hidden_sizes" in resolved["value"]

@@ -20,7 +20,8 @@ model of another gamma.
 
 The network: an MLP (`hidden_sizes`, `activation`; `()` is a linear value function) on state observations
 normalised by the training split's mean and variance (fixed, saved with the model), or the A3C conv torso on images
-(scaled to [0, 1] inside it); a linear head. Non-finite observations (a failed physics state) have V_hat = 0.
+(scaled to [0, 1] inside it; `space_to_depth` chooses how its convolutions run, not the model); a linear head.
+Non-finite observations (a failed physics state) have V_hat = 0.
 
 Training mirrors behaviour cloning: the trajectories are split by trajectory with `bc.split_trajectories` (the same
 seed and `val_fraction` hold out the same trajectories as `python -m sgd_jax.pretrain`); each chunk of
@@ -60,6 +61,7 @@ from sgd_jax.agents.a2c import RunningStats, init_stats, normalize, update_stats
 from sgd_jax.agents.a2c.networks import ACTIVATIONS, MLP, A3CTorso
 from sgd_jax.agents.bc import split_trajectories, value_targets
 from sgd_jax.core.config import preset as lookup_preset
+from sgd_jax.core.conv import uses_space_to_depth
 from sgd_jax.core.keys import raw_key
 from sgd_jax.data.observations import ObsTransform
 
@@ -92,6 +94,11 @@ class ValueConfig:
     """Stop after this many chunks without a lower held-out loss."""
     eval_batch: int = 8192
     """States per forward pass when evaluating or predicting a whole split."""
+    space_to_depth: bool | None = None
+    """Run the conv torso's strided convolutions (images) as stride-1 convolutions of pixel blocks
+    (`sgd_jax.core.conv.space_to_depth_conv`): the same parameters and the same function, summed in another order, so
+    a model saved under either setting loads under the other. None: on every backend but the CPU (where it is slower;
+    `sgd_jax.core.conv.uses_space_to_depth`)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the field (`value.FIELD`) of an impossible setting."""
@@ -133,16 +140,18 @@ class ValueNet(nn.Module):
 
     Attributes:
       hidden_sizes: the MLP's widths (state vectors). activation: its activation. obs_ndim: 1 (vectors) or 3 (images).
+      space_to_depth: the conv torso's convolutions in their space-to-depth form (images; the same parameters).
     """
 
     hidden_sizes: tuple[int, ...]
     activation: str
     obs_ndim: int
+    space_to_depth: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
         if self.obs_ndim == 3:
-            features = A3CTorso()(obs)
+            features = A3CTorso(self.space_to_depth)(obs)
         else:
             features = MLP(self.hidden_sizes, self.activation, name="value_mlp")(obs)
         head = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0), bias_init=nn.initializers.zeros)
@@ -157,7 +166,10 @@ def make_network(cfg: ValueConfig, obs_shape: tuple[int, ...]) -> ValueNet:
     if len(obs_shape) == 3 and min(obs_shape[:2]) < 36:
         raise ValueError(f"V_hat's conv torso needs images of at least 36x36 pixels, got shape {tuple(obs_shape)}")
     return ValueNet(
-        hidden_sizes=tuple(int(s) for s in cfg.hidden_sizes), activation=cfg.activation, obs_ndim=len(obs_shape)
+        hidden_sizes=tuple(int(s) for s in cfg.hidden_sizes),
+        activation=cfg.activation,
+        obs_ndim=len(obs_shape),
+        space_to_depth=uses_space_to_depth(cfg.space_to_depth),
     )
 
 

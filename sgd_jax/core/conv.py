@@ -1,6 +1,6 @@
-"""Strided VALID convolutions in their space-to-depth form, shared by the conv torsos of the package (A2C's
+"""Strided VALID convolutions in their space-to-depth form, shared by the conv torsos of the package (A2C's and V_hat's
 `sgd_jax.agents.a2c.networks.A3CTorso`, the sub-goal classifier's and Deep SVDD's
-`sgd_jax.subgoals.networks.ConvTorso`; V_hat's A3C torso runs the plain convolutions).
+`sgd_jax.subgoals.networks.ConvTorso`).
 
 A ``k x k`` / stride ``s`` convolution whose stride divides its kernel and its input's sides is the stride-1
 convolution of ``s x s`` pixel blocks by the same weights rearranged (:func:`space_to_depth_conv`): the same sums of

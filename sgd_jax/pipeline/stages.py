@@ -149,7 +149,8 @@ def _resolved(kind: str, s: Mapping[str, Any]) -> dict:
     else:
         from sgd_jax.agents.value import ValueConfig
 
-        out["value"] = dataclasses.asdict(ValueConfig.preset(s["preset"], **dict(s.get("value", {}))))
+        value_cfg = ValueConfig.preset(s["preset"], **dict(s.get("value", {})))
+        out["value"] = {k: v for k, v in dataclasses.asdict(value_cfg).items() if k not in SAME_MODEL_FIELDS}
     return out
 
 

@@ -100,6 +100,7 @@ def fit_value(
         run_dir=run_dir,
         total_units=value_cfg.iterations,
         config=config,
+        config_defaults={"value.config.space_to_depth": None},  # added since: a run recorded before it resumes
         resume=resume,
         seed=seed,
         progress=progress,
