@@ -2,12 +2,13 @@
 
 import json
 import shutil
+from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
-from sgd_jax import loop, train
+from sgd_jax import data, loop, train
 from sgd_jax.cli import experts as experts_cli
 from sgd_jax.cli import train as train_cli
 from sgd_jax.experts import rl
@@ -151,7 +152,7 @@ def test_committed_policies_load_and_describe_themselves():
         for key in ("eval", "eval_sampled"):
             assert 0.0 <= policy.meta[key]["success_rate"] <= 1.0 and policy.meta[key]["episodes"] > 0
     names = {blob.stem for blob in committed}
-    assert {policy for policy, _ in rl.PAPER_SETS.values()} <= names, "every paper set has its committed policy"
+    assert {policy for policy, _, _ in rl.PAPER_SETS.values()} <= names, "every paper set has its committed policy"
 
 
 def test_sets_refuse_before_writing_anything(tmp_path, monkeypatch):
@@ -180,3 +181,24 @@ def test_policy_template_is_one_seed_of_the_training_state():
     template = fns.policy_template()
     assert jax.tree.structure(template) == jax.tree.structure(one)
     assert jax.tree.leaves(template) == jax.tree.leaves(one)
+
+
+def test_each_paper_set_is_drawn_as_its_entry_says(tmp_path, monkeypatch):
+    """`PAPER_SETS`: the optimal ball_maze set (`ball_maze_rl`) is the fast expert under its mode, the others sample
+    their policies' actions; every set keeps only successful episodes and gets its own key."""
+    assert rl.PAPER_SETS["ball_maze_rl"] == ("ball_maze_fast", 400, True)
+    assert not any(mode for name, (_, _, mode) in rl.PAPER_SETS.items() if name != "ball_maze_rl")
+    calls = []
+
+    def fake_rollout(policy, episodes, key, *, deterministic, successful_only, batch_size, out, overwrite):
+        calls.append((Path(out).name, policy.cfg.task, episodes, deterministic, successful_only, np.asarray(key)))
+        traj = {"obs": np.zeros((3, 6), np.float32), "action": np.zeros((3,), np.int32)}
+        return data.TrajectorySet.from_list([traj], task=policy.cfg.task, success=[True])
+
+    monkeypatch.setattr(rl, "rollout_policy", fake_rollout)
+    rl.regenerate_sets(tmp_path, ["ball_maze_rl", "ball_maze_rl_slow"], episodes=2)
+    assert [c[:5] for c in calls] == [
+        ("ball_maze_rl", "ball_maze", 2, True, True),
+        ("ball_maze_rl_slow", "ball_maze", 2, False, True),
+    ]
+    assert not np.array_equal(calls[0][5], calls[1][5])

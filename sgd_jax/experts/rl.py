@@ -78,17 +78,21 @@ def _episodes_of(result: Any, n: int) -> list[dict[str, Any]]:
 
 
 PAPER_SETS = {
-    # set name: (committed policy, episodes), as the paper's experiments use them
-    "ant_target": ("ant_target", 250),
-    "ant_maze_optimal": ("ant_maze", 400),
-    "ant_maze_suboptimal": ("ant_maze_early", 400),
-    "ball_maze_rl": ("ball_maze", 400),
-    # the faster RL expert (ball_maze_ft trained on at discounts 0.97, then 0.95): not yet the figures' default set
-    "ball_maze_rl_fast": ("ball_maze_fast", 400),
+    # set name: (committed policy, episodes, actions: the policy's mode (True) or sampled as A3C acts (False))
+    "ant_target": ("ant_target", 250, False),
+    "ant_maze_optimal": ("ant_maze", 400, False),
+    "ant_maze_suboptimal": ("ant_maze_early", 400, False),
+    # the optimal ball_maze expert (the paper's "A3C" set, `fig:oncl` and `fig:expert_comp`): `ball_maze_fast` under
+    # its mode, faster than the MPC set (80.5 against 81.9 steps a trajectory; sampled, 82.4: `ball_maze_rl_sampled`)
+    "ball_maze_rl": ("ball_maze_fast", 400, True),
+    "ball_maze_rl_sampled": ("ball_maze_fast", 400, False),
+    # the first RL expert's set (391 steps a trajectory), `ball_maze_rl` of every result recorded before 2026-12-24
+    "ball_maze_rl_slow": ("ball_maze", 400, False),
 }
-"""The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s): actions
-sampled from each policy (as A3C acts), successful episodes only; the policy's own success rate over every episode
-drawn is in each set's `generator["policy_success_rate"]`."""
+"""The RL trajectory sets `python -m sgd_jax.experts sets` regenerates (the MPC set of ball_maze is `mpc`'s): each
+from its committed policy, its actions sampled (as A3C acts) or the policy's mode as the entry says, successful
+episodes only; the policy's own success rate over every episode drawn is in each set's
+`generator["policy_success_rate"]`, the way its actions were drawn in `generator["deterministic"]`."""
 
 
 def _draw_episodes(
@@ -253,7 +257,7 @@ def regenerate_sets(
     policies = {name: load_policy(PAPER_SETS[name][0]) for name in names}
     out = {}
     for i, name in enumerate(names):
-        policy_name, count = PAPER_SETS[name]
+        policy_name, count, deterministic = PAPER_SETS[name]
         policy = policies[name]
         key = jax.random.fold_in(jax.random.PRNGKey(seed), i)
         target = Path(out_dir) / name
@@ -261,7 +265,7 @@ def regenerate_sets(
             policy,
             episodes or count,
             key,
-            deterministic=False,
+            deterministic=deterministic,
             successful_only=True,
             batch_size=batch_size,
             out=target,
