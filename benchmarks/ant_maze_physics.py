@@ -22,7 +22,9 @@ median over `--repeats` of `--profile-reps` back-to-back calls, less the time of
 (`call_overhead_s`). Pieces jitted apart lose XLA's fusion across them, so their sum exceeds the whole step:
 shares are of that sum. `--cull-check K ...` also counts how often `max_wall_pairs=K` would drop a touching pair,
 `--contact-check K ...` how often `max_wall_contacts=K` would drop a touching wall contact. The variants (and so the
-rates) can be none (`--variants` with no value) when only a check is wanted:
+rates) can be none (`--variants` with no value) when only a check is wanted. The JSON is written after each variant
+(`"complete": false`, the variants measured in `variants_done`; the checks run last), so a run stopped by a time
+limit keeps what it measured:
 
     python benchmarks/ant_maze_physics.py --variants --contact-check 4 8 12 16 --out /tmp/contacts.json
 """
@@ -401,7 +403,26 @@ def main(argv=None) -> int:
         p.error(f"--profile-variants not among --variants: {', '.join(missing)}")
     rows, profiles, summaries = [], {}, {}
     t_start = time.perf_counter()
-    for spec in args.variants:
+    out = args.out or default_out("ant_maze_physics")
+
+    def result(done: list[str], checks: bool) -> dict:
+        return {
+            "benchmark": "ant_maze_physics",
+            "device": describe_device(),
+            "args": vars(args),
+            "complete": len(done) == len(args.variants) and checks,
+            "variants_done": done,
+            "contact_summary": summaries,
+            "rows": rows,
+            "ratio_to_brax_ant": _ratios(rows, "brax_ant"),
+            "ratio_to_ant_maze": _ratios(rows, "ant_maze"),
+            "profile": profiles,
+            "cull_check": cull_check(args.cull_check) if checks and args.cull_check else None,
+            "contact_check": contact_check(args.contact_check) if checks and args.contact_check else None,
+            "wall_s": time.perf_counter() - t_start,
+        }
+
+    for i, spec in enumerate(args.variants):
         env = make_variant(spec)
         if hasattr(env, "contact_summary"):
             summaries[spec] = env.contact_summary()
@@ -410,22 +431,12 @@ def main(argv=None) -> int:
             rows.append(row)
             if spec in args.profile_variants and batch == args.batch_sizes[0]:
                 profiles[spec] = profile(spec, env, pipeline_state, row, args.profile_reps, args.repeats)
-    result = {
-        "benchmark": "ant_maze_physics",
-        "device": describe_device(),
-        "args": vars(args),
-        "contact_summary": summaries,
-        "rows": rows,
-        "ratio_to_brax_ant": _ratios(rows, "brax_ant"),
-        "ratio_to_ant_maze": _ratios(rows, "ant_maze"),
-        "profile": profiles,
-        "cull_check": cull_check(args.cull_check) if args.cull_check else None,
-        "contact_check": contact_check(args.contact_check) if args.contact_check else None,
-        "wall_s": time.perf_counter() - t_start,
-    }
-    for key, ratio in result["ratio_to_brax_ant"].items():
+        if i + 1 < len(args.variants):  # after each variant: a run stopped later keeps the variants measured
+            write_json(result(args.variants[: i + 1], checks=False), out)
+    final = result(list(args.variants), checks=True)
+    for key, ratio in final["ratio_to_brax_ant"].items():
         print(f"{key:85s} {ratio:.3f}x brax ant", file=sys.stderr)
-    write_json(result, args.out or default_out("ant_maze_physics"))
+    write_json(final, out)
     return 0
 
 
