@@ -22,9 +22,10 @@ median over `--repeats` of `--profile-reps` back-to-back calls, less the time of
 (`call_overhead_s`). Pieces jitted apart lose XLA's fusion across them, so their sum exceeds the whole step:
 shares are of that sum. `--cull-check K ...` also counts how often `max_wall_pairs=K` would drop a touching pair,
 `--contact-check K ...` how often `max_wall_contacts=K` would drop a touching wall contact. The variants (and so the
-rates) can be none (`--variants` with no value) when only a check is wanted. The JSON is written after each variant
-(`"complete": false`, the variants measured in `variants_done`; the checks run last), so a run stopped by a time
-limit keeps what it measured:
+rates) can be none (`--variants` with no value) when only a check is wanted. After each variant the rows so far go
+to `OUT.partial.json` beside the result (`"complete": false`, the variants measured in `variants_done`; the checks
+run last), so a run stopped by a time limit keeps what it measured and never overwrites an earlier result; it is
+removed once the whole result is written:
 
     python benchmarks/ant_maze_physics.py --variants --contact-check 4 8 12 16 --out /tmp/contacts.json
 """
@@ -36,6 +37,7 @@ import ast
 import statistics
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -403,7 +405,8 @@ def main(argv=None) -> int:
         p.error(f"--profile-variants not among --variants: {', '.join(missing)}")
     rows, profiles, summaries = [], {}, {}
     t_start = time.perf_counter()
-    out = args.out or default_out("ant_maze_physics")
+    out = Path(args.out or default_out("ant_maze_physics"))
+    partial = out.with_name(out.stem + ".partial.json")  # beside (never over) `out`, removed once `out` is written
 
     def result(done: list[str], checks: bool) -> dict:
         return {
@@ -431,12 +434,12 @@ def main(argv=None) -> int:
             rows.append(row)
             if spec in args.profile_variants and batch == args.batch_sizes[0]:
                 profiles[spec] = profile(spec, env, pipeline_state, row, args.profile_reps, args.repeats)
-        if i + 1 < len(args.variants):  # after each variant: a run stopped later keeps the variants measured
-            write_json(result(args.variants[: i + 1], checks=False), out)
+        write_json(result(args.variants[: i + 1], checks=False), partial)  # a run stopped later keeps these
     final = result(list(args.variants), checks=True)
     for key, ratio in final["ratio_to_brax_ant"].items():
         print(f"{key:85s} {ratio:.3f}x brax ant", file=sys.stderr)
     write_json(final, out)
+    partial.unlink(missing_ok=True)
     return 0
 
 

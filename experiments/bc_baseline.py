@@ -2,11 +2,14 @@
 
     python experiments/bc_baseline.py --out runs/bc_baseline --preset paper --budget 5000000 --seeds 3
 
-For each set (`--names`; default all five: the committed experts' ant_target, ant_maze_optimal,
-ant_maze_suboptimal and ball_maze_rl sets and the ball_maze MPC set, ball_maze on states): the set is recorded if
-`--sets` lacks it (`python -m sgd_jax.experts sets` / `mpc`), a policy is cloned from it (`sgd_jax.train.pretrain`,
-64 evaluation episodes), and A2C trains from that policy on the sparse reward for `--budget` env steps a seed
-(`--seeds` seeds as one vmapped program), then its deterministic policy is evaluated (64 episodes a seed).
+For each set (`--names`; default five: the committed experts' ant_target, ant_maze_optimal, ant_maze_suboptimal
+and ball_maze_rl sets and the ball_maze MPC set, ball_maze on states; also ball_maze_rl_sampled and
+ball_maze_rl_slow, the first RL expert's set, the `ball_maze_rl` of results recorded before 2026-12-24): the set is
+recorded if `--sets` lacks it (`python -m sgd_jax.experts sets` / `mpc`; one there under a paper set's name must be
+the set that name now means, `sgd_jax.experts.rl.check_paper_set`), a policy is cloned from it
+(`sgd_jax.train.pretrain`, 64 evaluation episodes), and A2C trains from that policy on the sparse reward for
+`--budget` env steps a seed (`--seeds` seeds as one vmapped program), then its deterministic policy is evaluated (64
+episodes a seed).
 `--clip-sweep` also clones ant_target with `bc.action_clip` 1e-6 beside the default 1e-3.
 
 Every stage writes its own run directory under OUT/NAME/ and is skipped when complete, and the A2C runs resume
@@ -39,15 +42,18 @@ SETS = {
     "ant_maze_optimal": ("ant_maze", {}),
     "ant_maze_suboptimal": ("ant_maze", {}),
     "ball_maze_rl": ("ball_maze", STATES),
+    "ball_maze_rl_sampled": ("ball_maze", STATES),
+    "ball_maze_rl_slow": ("ball_maze", STATES),
     "ball_maze_mpc": ("ball_maze", STATES),
 }
+DEFAULT_NAMES = ["ant_target", "ant_maze_optimal", "ant_maze_suboptimal", "ball_maze_rl", "ball_maze_mpc"]
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", required=True, help="results directory (one sub-directory per set)")
     p.add_argument("--sets", default="sets", help="where the trajectory sets are (recorded there when missing)")
-    p.add_argument("--names", nargs="+", default=list(SETS), choices=list(SETS), help="sets to run")
+    p.add_argument("--names", nargs="+", default=DEFAULT_NAMES, choices=list(SETS), help="sets to run")
     p.add_argument("--preset", default="paper", help="network, BC and A2C sizes (tiny, default, paper)")
     p.add_argument("--budget", type=int, default=5_000_000, help="A2C env steps per seed")
     p.add_argument("--seeds", type=int, default=3, help="A2C seeds (one vmapped program)")
@@ -66,6 +72,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 def ensure_set(args: argparse.Namespace, name: str) -> Path:
     path = Path(args.sets) / name
     if (path / data.META_FILE).is_file():
+        if name in rl.PAPER_SETS:
+            rl.check_paper_set(path, name)  # not a set recorded before its entry changed
         return path
     t0 = time.perf_counter()
     if name == "ball_maze_mpc":

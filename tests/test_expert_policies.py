@@ -202,3 +202,30 @@ def test_each_paper_set_is_drawn_as_its_entry_says(tmp_path, monkeypatch):
         ("ball_maze_rl_slow", "ball_maze", 2, False, True),
     ]
     assert not np.array_equal(calls[0][5], calls[1][5])
+
+
+def test_a_set_recorded_before_its_entry_changed_is_refused(tmp_path):
+    """`check_paper_set`: a `ball_maze_rl` drawn the old way (the first expert, sampled) is refused with the command
+    that records the new one, by the figure runners' set check too, unless `--set` named it; the new one passes."""
+    from sgd_jax.pipeline import figures
+
+    fast = policy_format.load_policy("ball_maze_fast").meta["env_steps"]
+    slow = policy_format.load_policy("ball_maze").meta["env_steps"]
+    traj = {"obs": np.zeros((3, 6), np.float32), "action": np.zeros((3,), np.int32)}
+    for name, env_steps, deterministic in [("ball_maze_rl", slow, False), ("ball_maze_rl_slow", slow, False)]:
+        gen = {"kind": "a2c", "env_steps": env_steps, "deterministic": deterministic}
+        data.save(
+            data.TrajectorySet.from_list([traj], task="ball_maze", success=[True], generator=gen), tmp_path / name
+        )
+    with pytest.raises(ValueError, match=r"ball_maze_rl: not the set `ball_maze_rl` is now \('ball_maze_fast'.*"
+                       r"--names ball_maze_rl --overwrite"):  # fmt: skip
+        rl.check_paper_set(tmp_path / "ball_maze_rl", "ball_maze_rl")
+    rl.check_paper_set(tmp_path / "ball_maze_rl_slow", "ball_maze_rl_slow")  # drawn as its entry says
+    dirs = {"ball_maze": tmp_path / "ball_maze_rl"}
+    with pytest.raises(SystemExit, match="error: ball_maze's trajectory set .*ball_maze_rl: not the set"):
+        figures.check_sets(dirs, ["ball_maze"], {"ball_maze": "ball_maze_rl"})
+    figures.check_sets(dirs, ["ball_maze"], {})  # given by --set: the user's choice
+    gen = {"kind": "a2c", "env_steps": fast, "deterministic": True}
+    data.save(data.TrajectorySet.from_list([traj], task="ball_maze", success=[True], generator=gen),
+              tmp_path / "ball_maze_rl", overwrite=True)  # fmt: skip
+    figures.check_sets(dirs, ["ball_maze"], {"ball_maze": "ball_maze_rl"})

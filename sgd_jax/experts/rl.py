@@ -95,6 +95,25 @@ episodes only; the policy's own success rate over every episode drawn is in each
 `generator["policy_success_rate"]`, the way its actions were drawn in `generator["deterministic"]`."""
 
 
+def check_paper_set(path: str | os.PathLike[str], name: str) -> None:
+    """Raises ValueError when the set at `path`, recorded as the paper set `name`, was drawn from another policy or
+    another way than `PAPER_SETS[name]` says: a set recorded before its entry changed (`ball_maze_rl` was the first
+    expert's sampled set before 2026-12-24), which a figure would otherwise read as the new one. Its generator's
+    `env_steps` (the policy's training length) and `deterministic` are compared with the committed policy's."""
+    policy_name, _, deterministic = PAPER_SETS[name]
+    meta_path = Path(path) / data.META_FILE
+    generator = json.loads(meta_path.read_text()).get("generator") or {}
+    committed = json.loads(resolve_policy_path(policy_name).with_suffix(".json").read_text())["meta"]
+    got = (generator.get("env_steps"), generator.get("deterministic"))
+    if generator.get("kind") != "a2c" or got != (committed["env_steps"], deterministic):
+        raise ValueError(
+            f"{path}: not the set `{name}` is now ({policy_name!r}, {committed['env_steps']} env steps, "
+            f"{'its mode' if deterministic else 'sampled'}); it was drawn from a policy of {got[0]} env steps "
+            f"(deterministic={got[1]}), e.g. before the set's entry changed: record it again with `python -m "
+            f"sgd_jax.experts sets --out {Path(path).parent} --names {name} --overwrite`"
+        )
+
+
 def _draw_episodes(
     roll: Any, policy: Policy, key: Any, episodes: int, batch: int, *, successful_only: bool, limit: int
 ) -> dict[str, Any]:
@@ -315,7 +334,7 @@ def export_policies(
     """Exports seed 0's policy at each of `checkpoints` (steps, "latest", "best" or "all"; None: latest).
 
     A single requested checkpoint goes to `out`; several (or "all") go to `OUT_stepN` each. The env, network and
-    the two evaluation rollouts (the policy's mode, and sampled actions as the sets record them) are built and
+    the two evaluation rollouts (the policy's mode, and sampled actions as most sets record them) are built and
     compiled once for all of them.
     Every target is checked before anything is written, so an existing policy (without `overwrite`) or an unknown
     step fails with nothing written. Returns each policy's path and meta.

@@ -155,10 +155,21 @@ def budgets(args: argparse.Namespace, defaults: Mapping[str, int]) -> dict[str, 
     return out
 
 
-def check_sets(set_dirs: Mapping[str, Path], needed) -> None:
+def check_sets(set_dirs: Mapping[str, Path], needed, defaults: Mapping[str, str] | None = None) -> None:
+    """Every `needed` set exists; one read from its default place under a paper set's name (`defaults`: key -> the
+    set's name, for the keys no ``--set`` gave) is the set that name now means
+    (`sgd_jax.experts.rl.check_paper_set`)."""
+    from sgd_jax.experts.rl import PAPER_SETS, check_paper_set
+
     for key in needed:
         if not (Path(set_dirs[key]) / data.META_FILE).is_file():
             raise SystemExit(f"error: {key}'s trajectory set {set_dirs[key]} does not exist (see the README's sets)")
+        name = (defaults or {}).get(key)
+        if name in PAPER_SETS:
+            try:
+                check_paper_set(set_dirs[key], name)
+            except ValueError as e:
+                raise SystemExit(f"error: {key}'s trajectory set {e}") from None
 
 
 def _on_pixels(args: argparse.Namespace, task: str) -> bool:
@@ -399,9 +410,10 @@ def run_figure(fig: Figure, argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     budget = budgets(args, {t: BUDGETS[t] for t in fig.panels})
     set_dirs = {key: Path(args.sets) / d for key, d in fig.sets.items()}
-    set_dirs.update({key: Path(d) for key, d in pairs(args.set, "--set", fig.sets, "KEY").items()})
+    given = pairs(args.set, "--set", fig.sets, "KEY")
+    set_dirs.update({key: Path(d) for key, d in given.items()})
     used = {c.set for t in args.tasks for c in fig.panels[t].values()}
-    check_sets(set_dirs, sorted(used))
+    check_sets(set_dirs, sorted(used), {key: d for key, d in fig.sets.items() if key not in given})
     tsets = {key: data.load(set_dirs[key]) for key in sorted(used)}
     if not args.plot_only:
         for task in args.tasks:
