@@ -23,7 +23,7 @@ from pathlib import Path
 
 import jax
 import pytest
-from _eager import eager, unoptimized
+from _eager import eager, unoptimized, xla_flags_with
 
 # XLA's CPU code generator with its older, direct LLVM emitters instead of the MLIR fusion emitters, set before
 # the backend starts (it reads XLA_FLAGS then), so the test processes and every subprocess they start inherit it:
@@ -34,7 +34,7 @@ _FLAG = "--xla_cpu_use_fusion_emitters=false"
 if os.environ.get("SGD_JAX_TEST_FUSION_EMITTERS", "0") != "1" and "xla_cpu_use_fusion_emitters" not in os.environ.get(
     "XLA_FLAGS", ""
 ):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FLAG}".strip()
+    os.environ["XLA_FLAGS"] = xla_flags_with(_FLAG)
 
 jax.config.update("jax_disable_jit", True)
 

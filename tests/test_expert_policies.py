@@ -229,3 +229,10 @@ def test_a_set_recorded_before_its_entry_changed_is_refused(tmp_path):
     data.save(data.TrajectorySet.from_list([traj], task="ball_maze", success=[True], generator=gen),
               tmp_path / "ball_maze_rl", overwrite=True)  # fmt: skip
     figures.check_sets(dirs, ["ball_maze"], {"ball_maze": "ball_maze_rl"})
+
+
+def test_a_malformed_paper_set_is_named_not_a_traceback(tmp_path):
+    (tmp_path / "ball_maze_rl").mkdir()
+    (tmp_path / "ball_maze_rl" / "meta.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"meta.json: not a valid trajectory set's metadata \(JSON error at line 1"):
+        rl.check_paper_set(tmp_path / "ball_maze_rl", "ball_maze_rl")

@@ -33,6 +33,7 @@ import jax
 import numpy as np
 
 from sgd_jax import data, loop, train
+from sgd_jax.core.files import read_json
 from sgd_jax.loop import Checkpointer
 from sgd_jax.train import evaluate
 from sgd_jax.train.evaluate import policy_from_run
@@ -101,9 +102,8 @@ def check_paper_set(path: str | os.PathLike[str], name: str) -> None:
     expert's sampled set before 2026-12-24), which a figure would otherwise read as the new one. Its generator's
     `env_steps` (the policy's training length) and `deterministic` are compared with the committed policy's."""
     policy_name, _, deterministic = PAPER_SETS[name]
-    meta_path = Path(path) / data.META_FILE
-    generator = json.loads(meta_path.read_text()).get("generator") or {}
-    committed = json.loads(resolve_policy_path(policy_name).with_suffix(".json").read_text())["meta"]
+    generator = read_json(Path(path) / data.META_FILE, "trajectory set's metadata").get("generator") or {}
+    committed = read_json(resolve_policy_path(policy_name).with_suffix(".json"), "exported policy's config")["meta"]
     got = (generator.get("env_steps"), generator.get("deterministic"))
     if generator.get("kind") != "a2c" or got != (committed["env_steps"], deterministic):
         raise ValueError(
