@@ -15,7 +15,8 @@ TASKS = ["ant_target", "ant_maze"]
 _CACHE: dict[str, dict] = {}
 _JITTED: dict[str, dict] = {}
 BATCH = 4  # every jitted step in this file runs on a batch of 4, so each task compiles its step once
-ACTIONS = [jp.full((8,), 0.3), jp.linspace(-1.0, 1.0, 8)]
+ACTIONS = [jp.full((8,), 0.3)]  # weakly typed: the unjitted step's outputs must still carry the reset's types
+NEXT_ACTION = jp.linspace(-1.0, 1.0, 8)  # a jitted step fed the unjitted step's output: no second program
 
 
 def jitted(task: str) -> dict:
@@ -44,8 +45,9 @@ def unstack(states, i):
 
 
 def unjitted_rollout(task: str) -> dict:
-    """One env per task, reset and stepped twice with jit disabled (the expensive part, ~140 s of a 2-core CPU a
-    task; shared by several tests). ant_target's only: ant_maze is the same `_AntTask` (robot, reset, step,
+    """One env per task, reset and stepped once with jit disabled (the expensive part, ~100 s of a 2-core CPU a
+    task, most of it compiling each primitive on first use; a second unjitted step would add ~17 s of dispatch;
+    shared by several tests). ant_target's only: ant_maze is the same `_AntTask` (robot, reset, step,
     observation) plus walls and its own reward, which `jitted_rollout` checks compiled."""
     if task not in _CACHE:
         env = envs_mjx.make(task)
@@ -175,7 +177,9 @@ def test_jitted_and_unjitted_steps_agree(task):
         for out in (s_jit, roll["states"][i + 1]):
             assert jax.tree.structure(out) == jax.tree.structure(s0)
             assert [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(out)] == want, f"action {i}"
-    assert fns["vstep"]._cache_size() == 1  # both actions, both input states: one program
+    nxt = fns["vstep"](stack(*[roll["states"][-1]] * BATCH), batch_action(NEXT_ACTION))  # from the step's output
+    assert np.all(np.isfinite(np.asarray(nxt.obs))) and not np.array_equal(np.asarray(nxt.obs[0]), s_jit.obs)
+    assert fns["vstep"]._cache_size() == 1  # from the reset and from a step's output: one program
 
 
 def test_bad_action_shape_is_a_clear_error():

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
+from _eager import unoptimized
 
 import envs_mjx
 from envs_mjx.spec import obs_spec
@@ -60,7 +61,8 @@ def rollout(envs):
 
         return jax.lax.scan(body, jax.vmap(env.reset)(keys), actions)[1]
 
-    with jax.disable_jit(False):
+    with unoptimized(disable_jit=False):  # 12 steps of 6 envs: XLA's passes cost more than they save (38 -> 29 s
+        # alone), whichever test asks first (a jit-marked one would compile with them)
         states, frames = jax.jit(lambda: (run(state_env), run(pixel_env)))()
     swap = lambda x: np.swapaxes(np.asarray(x), 0, 1)
     return swap(states), swap(frames), swap(actions)
