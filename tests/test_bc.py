@@ -226,6 +226,12 @@ def test_pretrain_cli_refuses_bad_input_before_writing(tmp_path, capsys):
     assert "discrete actions" in capsys.readouterr().err
     assert pretrain_cli.main(argv[:-2] + ["--bc.val-fraction", "2"]) == 2
     assert "bc.val_fraction" in capsys.readouterr().err
+    # trajectories of one row each, that row the final state (s_0 only, no step): no (state, action) pair to clone
+    final_only = data.save(_set([0, 0, 0, 0], [True] * 4, final_row=True), tmp_path / "final_only")
+    assert pretrain_cli.main(["--task", "point_mass", "--trajectories", str(final_only), "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "the training split's 3 trajectories hold none" in err and "final state" in err and "1-1 rows" in err
+    assert "Traceback" not in err
     assert not run.exists()
 
 

@@ -213,6 +213,15 @@ def prepare(
     targets = value_targets(tset, discount)
     raw, at_clip = raw_actions(tset.fields["action"], discrete=discrete, squash=squash, clip=cfg.action_clip)
     train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed)
+    for name, indices in (("training", train_idx), ("held-out", val_idx)):
+        if not sum(len(rows[i]) for i in indices):
+            final = " (each trajectory's last row is its final state, which has no action)"
+            lo, hi = int(np.min(tset.lengths)), int(np.max(tset.lengths))
+            raise ValueError(
+                f"behaviour cloning needs (state, action) pairs in both splits: the {name} split's {len(indices)} "
+                f"trajectories hold none{final if data.has_final_row(tset) else ''}; the set's trajectories are "
+                f"{lo}-{hi} rows long"
+            )
     render = None if obs_fn is None else obs_fn.stacked(frame_stack)
 
     def split(indices: np.ndarray) -> BCData:
