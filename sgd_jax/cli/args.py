@@ -21,9 +21,18 @@ import typing
 from collections.abc import Mapping
 from typing import Any
 
+from sgd_jax.core.keys import check_seed
 from sgd_jax.core.values import value_parser
 
-__all__ = ["add_dataclass_args", "field_docs", "given_fields"]
+__all__ = ["add_dataclass_args", "field_docs", "given_fields", "seed"]
+
+
+def seed(text: str) -> int:
+    """argparse type of a `--seed` flag: a whole number in [0, 2**32 - 1] (`sgd_jax.core.keys.check_seed`)."""
+    try:
+        return check_seed(int(text))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a whole number in [0, 2**32 - 1], got {text!r}") from err
 
 
 def _docstring_attributes(doc: str | None) -> dict[str, str]:

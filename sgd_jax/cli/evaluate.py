@@ -23,6 +23,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from sgd_jax.cli.args import seed
 from sgd_jax.cli.errors import EXIT_ENVIRONMENT, EXIT_INPUT, ArgumentParser, InputError, prog, run_command
 
 __all__ = ["EXIT_BAD_ARGS", "EXIT_NO_VIDEO", "build_parser", "main"]
@@ -39,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--step", default=None, help="checkpoint step, 'latest' (default) or 'best'")
     parser.add_argument("--sample", action="store_true", help="sample actions instead of the policy's mode")
-    parser.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes")
+    parser.add_argument("--seed", type=seed, default=0, help="PRNG seed of the evaluation episodes")
     parser.add_argument("--video", default=None, help="also render one episode to this file (e.g. out.mp4)")
     return parser
 

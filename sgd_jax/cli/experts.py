@@ -18,7 +18,7 @@ from typing import Any
 import jax
 
 from sgd_jax import data
-from sgd_jax.cli.args import add_dataclass_args, given_fields
+from sgd_jax.cli.args import add_dataclass_args, given_fields, seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import IDENTITY, add_train_flags, config_sections, known_task
 from sgd_jax.experts import mpc
@@ -38,7 +38,7 @@ def _add_mpc(sub) -> None:
     p = sub.add_parser("mpc", help="ball_maze trajectories from the sampling-based MPC expert")
     p.add_argument("--out", required=True, help="trajectory-set directory to write")
     p.add_argument("--preset", default="default", choices=("tiny", "default", "paper"), help="size preset")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--overwrite", action="store_true", help="replace an existing set at --out")
     add_dataclass_args(p, mpc.MPCConfig, "", title="MPC (MPCConfig: the preset's values unless given)")
 
@@ -90,7 +90,7 @@ def add_cli(sub: Any, task: str | None = None) -> None:
     r.add_argument("--episodes", type=int, required=True, help="number of trajectories")
     r.add_argument("--checkpoint", default=None, help="with --run-dir: checkpoint step, 'latest' (default), 'best'")
     r.add_argument("--sample", action="store_true", help="sample actions instead of the policy's mode")
-    r.add_argument("--seed", type=int, default=0, help="PRNG seed")
+    r.add_argument("--seed", type=seed, default=0, help="PRNG seed")
     r.add_argument("--out", default=None, help="trajectory-set directory (default RUN_DIR/trajectories/...)")
     r.add_argument("--batch-size", type=int, default=64, help="episodes simulated at once")
     r.add_argument("--successful-only", action="store_true", help="keep only episodes that reach the goal")
@@ -99,7 +99,7 @@ def add_cli(sub: Any, task: str | None = None) -> None:
     s.add_argument("--out", required=True, help="directory; each set goes to OUT/NAME")
     s.add_argument("--names", nargs="+", default=None, help=f"sets to write (default all: {', '.join(PAPER_SETS)})")
     s.add_argument("--episodes", type=int, default=None, help="trajectories per set (default: the paper's)")
-    s.add_argument("--seed", type=int, default=0, help="PRNG seed")
+    s.add_argument("--seed", type=seed, default=0, help="PRNG seed")
     s.add_argument("--batch-size", type=int, default=64, help="episodes simulated at once")
     s.add_argument("--overwrite", action="store_true", help="replace existing sets")
 

@@ -18,7 +18,7 @@ import sys
 from sgd_jax.agents.a2c import A2CConfig
 from sgd_jax.agents.a2c.networks import NetworkConfig
 from sgd_jax.agents.bc import BCConfig
-from sgd_jax.cli.args import add_dataclass_args, given_fields
+from sgd_jax.cli.args import add_dataclass_args, given_fields, seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import add_obs_flag, env_with_obs, known_task
 from sgd_jax.core.config import PRESETS
@@ -35,7 +35,7 @@ def build_parser(task: str | None) -> ArgumentParser:
     )
     parser.add_argument("--run-dir", required=True, help="run directory (policy.msgpack, eval.json, metrics, ...)")
     parser.add_argument("--preset", default="default", choices=PRESETS, help="sizes of the network and of BC")
-    parser.add_argument("--seed", type=int, default=0, help="PRNG seed (initialisation, held-out split, batches)")
+    parser.add_argument("--seed", type=seed, default=0, help="PRNG seed (initialisation, held-out split, batches)")
     parser.add_argument("--eval-episodes", type=int, default=64, help="episodes of the cloned policy's evaluation")
     parser.add_argument(
         "--frame-stack", type=int, default=1, help="frames the policy sees (newest last), as train's --frame-stack"

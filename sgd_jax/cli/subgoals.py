@@ -31,7 +31,7 @@ import json
 from collections.abc import Sequence
 
 from sgd_jax import data as tj
-from sgd_jax.cli.args import add_dataclass_args, given_fields
+from sgd_jax.cli.args import add_dataclass_args, given_fields, seed
 from sgd_jax.cli.errors import ArgumentParser, InputError, prog, run_command
 from sgd_jax.data import observations
 from sgd_jax.subgoals import svdd
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="resume the run in --run-dir from its last checkpoint")
     p.add_argument("--preset", choices=sorted(PRESETS), default="default", help="schedule preset (default: default)")
     p.add_argument("--iterations", type=int, default=None, help="stop after N SGD iterations at most")
-    p.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="PRNG seed (default 0)")
     p.add_argument("--no-svdd", action="store_true", help="skip training the Deep SVDD utility u_psi")
     p.add_argument(
         "--obs",

@@ -12,6 +12,7 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
+from sgd_jax.cli.args import seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.data import save
 from sgd_jax.data.synthetic import PathConfig, ant_like, paths
@@ -27,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", choices=("paths", "ant_like"), default="paths", help="paths: 2-D; ant_like: obs dim 29")
     p.add_argument("--trajectories", type=int, default=None, help="number of trajectories (default: the kind's)")
     p.add_argument("--regions", type=int, default=None, help="number of true regions (sub-goals)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--overwrite", action="store_true")
     return p
 

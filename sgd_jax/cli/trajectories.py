@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from sgd_jax.cli.args import seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.data import fingerprint, import_state_folder, load, save, summary
 from sgd_jax.data.importers import export_minari, import_minari
@@ -67,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     pick.add_argument("--first", type=int, metavar="N", help="the set's first N trajectories")
     pick.add_argument("--indices", metavar="I,J,...", help="these trajectories (0-based), in this order")
     pick.add_argument("--sample", type=int, metavar="N", help="N trajectories drawn without replacement, in order")
-    p_sub.add_argument("--seed", type=int, default=0, help="the draw's seed (--sample; default 0)")
+    p_sub.add_argument("--seed", type=seed, default=0, help="the draw's seed (--sample; default 0)")
     p_sub.add_argument("--overwrite", action="store_true", help="replace an existing set at DST")
     p_info = sub.add_parser("info", help="validate a set and print its summary as JSON")
     p_info.add_argument("dir", help="trajectory-set directory")

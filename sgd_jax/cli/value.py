@@ -17,7 +17,7 @@ import json
 import sys
 
 from sgd_jax.agents.value import ValueConfig
-from sgd_jax.cli.args import add_dataclass_args, given_fields
+from sgd_jax.cli.args import add_dataclass_args, given_fields, seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import add_obs_flag, env_with_obs, known_task
 from sgd_jax.core.config import PRESETS
@@ -39,7 +39,7 @@ def build_parser(task: str | None) -> ArgumentParser:
     parser.add_argument(
         "--discount", type=float, default=None, help="gamma of the targets: the RL run's --a2c.discount (default 0.99)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="PRNG seed (initialisation, held-out split, batches)")
+    parser.add_argument("--seed", type=seed, default=0, help="PRNG seed (initialisation, held-out split, batches)")
     add_obs_flag(parser)
     parser.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")

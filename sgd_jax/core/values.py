@@ -1,13 +1,14 @@
 """The one parser of a config field's value from text, by the field's annotation (every command line uses it).
 
-bool (true/false, yes/no, on/off, 1/0), int, float, str, a tuple of one of those (comma-separated), or an optional
-one (``none`` for None); annotations of other types have no parser. A bad value raises
-`argparse.ArgumentTypeError` or `ValueError` (argparse reports either as a usage error naming the flag).
+bool (true/false, yes/no, on/off, 1/0), int, float (finite: nan and inf are refused), str, a tuple of one of those
+(comma-separated), or an optional one (``none`` for None); annotations of other types have no parser. A bad value
+raises `argparse.ArgumentTypeError` or `ValueError` (argparse reports either as a usage error naming the flag).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import types
 import typing
 from collections.abc import Callable
@@ -25,7 +26,14 @@ def _parse_bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
 
 
-_SCALARS: dict[Any, Callable[[str], Any]] = {bool: _parse_bool, int: int, float: float, str: str}
+def _parse_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # no config field means anything by nan or inf
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+_SCALARS: dict[Any, Callable[[str], Any]] = {bool: _parse_bool, int: int, float: _parse_float, str: str}
 
 
 def _tuple_parser(item: Callable[[str], Any]) -> Callable[[str], tuple]:

@@ -10,6 +10,15 @@ from sgd_jax.core import config as core_config
 __all__ = ["PRESETS", "SubgoalConfig"]
 
 
+def check_sizes(*, hidden: tuple[int, ...], prefix: str = "", **sizes: int) -> None:
+    """ValueError naming the field unless `hidden` is a non-empty tuple of positive widths and every size is >= 1."""
+    if not hidden or min(hidden) < 1:
+        raise ValueError(f"{prefix}hidden must be a non-empty list of positive widths, got {hidden}")
+    for name, value in sizes.items():
+        if value < 1:
+            raise ValueError(f"{prefix}{name} must be >= 1, got {value}")
+
+
 @dataclasses.dataclass(frozen=True)
 class SubgoalConfig:
     """Sub-goal learning (Algorithm 1). Defaults are the authors' (REFERENCE.md); see :data:`PRESETS`.
@@ -84,6 +93,14 @@ class SubgoalConfig:
             raise ValueError(f"network must be 'auto', 'mlp' or 'conv', got {self.network!r}")
         if self.batch_size < 2:
             raise ValueError(f"batch_size must be >= 2 (CASL compares pairs of trajectories), got {self.batch_size}")
+        check_sizes(hidden=self.hidden, conv_fc=self.conv_fc, eval_batch=self.eval_batch, scan_unroll=self.scan_unroll)
+        if not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        for name in ("weight_decay", "ce_weight", "casl_weight", "casl_margin"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.ce_weight == 0 and self.casl_weight == 0:
+            raise ValueError("ce_weight and casl_weight are both 0: the classifier would learn nothing")
         if self.max_rounds < 1 or not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"need max_rounds >= 1 and epsilon in [0, 1], got {self.max_rounds}, {self.epsilon}")
         k = self.iterations_per_chunk

@@ -52,6 +52,7 @@ from sgd_jax import loop
 from sgd_jax.core import config as core_config
 from sgd_jax.core.keys import raw_key
 from sgd_jax.data.observations import ObsTransform
+from sgd_jax.subgoals.config import check_sizes
 from sgd_jax.subgoals.networks import ConvTorso, MLPTorso, is_image, normalized_gaussian, uses_space_to_depth
 from sgd_jax.subgoals.training import host_loop_chunk, l2_adam, uses_host_loop
 
@@ -124,6 +125,12 @@ class SVDDConfig:
             raise ValueError(f"quantile must be in (0, 1], got {self.quantile}")
         if min(self.rep_dim, self.batch_size, self.iterations, self.iterations_per_chunk, self.eval_batch) < 1:
             raise ValueError(f"sizes must be positive: {self}")
+        check_sizes(hidden=self.hidden, conv_fc=self.conv_fc, prefix="svdd.")
+        if not self.learning_rate > 0:
+            raise ValueError(f"svdd.learning_rate must be > 0, got {self.learning_rate}")
+        if not (self.weight_decay >= 0 and self.center_eps >= 0):
+            got = f"{self.weight_decay}, {self.center_eps}"
+            raise ValueError(f"svdd.weight_decay and svdd.center_eps must be >= 0, got {got}")
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> SVDDConfig:

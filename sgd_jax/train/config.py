@@ -18,6 +18,7 @@ from sgd_jax.agents.a2c.networks import NetworkConfig
 from sgd_jax.core.config import PRESETS, from_fields, replace_checked
 from sgd_jax.core.config import preset as lookup_preset
 from sgd_jax.core.files import TRAINING_RUN, InputFileError, read_json, require_dir
+from sgd_jax.core.keys import check_seed
 from sgd_jax.train.tasks import all_tasks, task_config_class
 
 #: XLA options that halve CPU compile times for slower code: for programs that run once (init) or briefly (tiny).
@@ -110,6 +111,7 @@ class TrainConfig:
         ):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        check_seed(self.seed)
         if self.eval_every < 0:
             raise ValueError(f"eval_every must be >= 0, got {self.eval_every}")
         if not self.time_limit >= 0:
