@@ -88,6 +88,8 @@ BAD_INPUTS = [
     ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--svdd.learning-rate", "0"], "svdd.learning"),
     ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--ce-weight", "0", "--casl-weight", "0"], "both"),
     ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--scan-unroll", "0"], "scan_unroll"),
+    ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--dtw-unroll", "0"], "dtw_unroll"),
+    ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--dtw-method", "space"], "dtw_method"),
     ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--seed", "-1"], "--seed"),
     ("subgoals", ["--trajectories", "{set}", "--run-dir", "{tmp}/r", "--seed", str(2**64)], "2**32 - 1"),
     ("trajectories", ["info", "{tmp}/missing"], "missing"),

@@ -99,6 +99,10 @@ class SubgoalConfig:
         for name in ("weight_decay", "ce_weight", "casl_weight", "casl_margin"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.dtw_method not in (None, "time", "goal"):
+            raise ValueError(f"dtw_method must be 'time', 'goal' or none, got {self.dtw_method!r}")
+        if self.dtw_unroll is not None and self.dtw_unroll < 1:
+            raise ValueError(f"dtw_unroll must be >= 1 (or none), got {self.dtw_unroll}")
         if self.ce_weight == 0 and self.casl_weight == 0:
             raise ValueError("ce_weight and casl_weight are both 0: the classifier would learn nothing")
         if self.max_rounds < 1 or not 0.0 <= self.epsilon <= 1.0:
