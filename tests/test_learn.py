@@ -70,6 +70,28 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, extra
     assert not run.exists()
 
 
+def test_a_set_without_a_step_in_a_split_or_a_nan_time_limit_writes_nothing(tmp_path, capsys):
+    """BC's and V_hat's held-out splits are checked before the run directory is written (here: one-row
+    trajectories whose row is the final state, so no (state, action) step); --time-limit nan is a usage error."""
+    from test_bc import _set
+
+    from sgd_jax import data
+
+    set_dir = data.save(_set([0] * 4, [True] * 4, final_row=True), tmp_path / "set")
+    run = tmp_path / "run"
+    base = ["--task", "point_mass", "--preset", "tiny", "--n-goals", "1", "--trajectories", str(set_dir)]
+    for method in ("a2c", "value_reward"):  # value_reward adds the V_hat stage: refused by the first check alike
+        assert learn_cli.main([*base, "--method", method, "--run-dir", str(run)]) == 2
+        err = capsys.readouterr().err
+        assert "behaviour cloning needs a (state, action) step in both splits" in err and len(err.splitlines()) == 1
+        assert not run.exists()
+    try:
+        status = learn_cli.main([*TINY, "--trajectories", str(set_dir), "--run-dir", str(run), "--time-limit", "nan"])
+    except SystemExit as exc:
+        status = exc.code
+    assert status == 2 and "expected a finite number" in capsys.readouterr().err and not run.exists()
+
+
 def test_a2c_fields_reach_every_rl_run_and_the_normaliser_stays_bc_s(tmp_path):
     from sgd_jax.core.errors import InputError
     from sgd_jax.pipeline import curves

@@ -172,13 +172,35 @@ def raw_actions(actions: np.ndarray, *, discrete: bool, squash: str, clip: float
     return np.arctanh(clipped.astype(np.float64)).astype(np.float32), float(np.mean(np.abs(a) >= bound))
 
 
-def split_trajectories(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Trajectory indices (train, held-out), a seeded permutation; at least one of each."""
+def split_trajectories(
+    n: int, val_fraction: float, seed: int, what: str = "behaviour cloning"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Trajectory indices (train, held-out), a seeded permutation; at least one of each (`what`: the fit, named in
+    the error)."""
     if n < 2:
-        raise ValueError(f"behaviour cloning holds out whole trajectories: the set needs at least 2, it has {n}")
+        raise ValueError(f"{what} holds out whole trajectories: the set needs at least 2, it has {n}")
     order = np.random.default_rng(seed).permutation(n)
     n_val = min(max(1, round(val_fraction * n)), n - 1)
     return np.sort(order[n_val:]), np.sort(order[:n_val])
+
+
+def check_splits(
+    tset: data.TrajectorySet, val_fraction: float, seed: int, what: str = "behaviour cloning"
+) -> tuple[np.ndarray, np.ndarray]:
+    """`split_trajectories` of `tset`, or ValueError when a split holds no step (one-row trajectories whose row is
+    the final state): what BC and V_hat fit on, checked before anything is written (`sgd_jax.pipeline.learn`)."""
+    rows, _ = _rows_per_trajectory(tset)
+    train_idx, val_idx = split_trajectories(tset.num_trajectories, val_fraction, seed, what)
+    for name, indices in (("training", train_idx), ("held-out", val_idx)):
+        if not sum(len(rows[i]) for i in indices):
+            final = " (each trajectory's last row is its final state, which has no action)"
+            lo, hi = int(np.min(tset.lengths)), int(np.max(tset.lengths))
+            raise ValueError(
+                f"{what} needs a (state, action) step in both splits: the {name} split's {len(indices)} "
+                f"trajectories hold none{final if data.has_final_row(tset) else ''}; the set's trajectories are "
+                f"{lo}-{hi} rows long"
+            )
+    return train_idx, val_idx
 
 
 def stacked_obs(obs: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
@@ -212,16 +234,7 @@ def prepare(
     rows, _ = _rows_per_trajectory(tset)
     targets = value_targets(tset, discount)
     raw, at_clip = raw_actions(tset.fields["action"], discrete=discrete, squash=squash, clip=cfg.action_clip)
-    train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed)
-    for name, indices in (("training", train_idx), ("held-out", val_idx)):
-        if not sum(len(rows[i]) for i in indices):
-            final = " (each trajectory's last row is its final state, which has no action)"
-            lo, hi = int(np.min(tset.lengths)), int(np.max(tset.lengths))
-            raise ValueError(
-                f"behaviour cloning needs (state, action) pairs in both splits: the {name} split's {len(indices)} "
-                f"trajectories hold none{final if data.has_final_row(tset) else ''}; the set's trajectories are "
-                f"{lo}-{hi} rows long"
-            )
+    train_idx, val_idx = check_splits(tset, cfg.val_fraction, seed)
     render = None if obs_fn is None else obs_fn.stacked(frame_stack)
 
     def split(indices: np.ndarray) -> BCData:

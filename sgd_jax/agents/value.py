@@ -237,7 +237,7 @@ def prepare(
     if not 0.0 <= discount <= 1.0:
         raise ValueError(f"the discount must be in [0, 1], got {discount}")
     rows, targets = trajectory_rows(tset, discount)
-    train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed)
+    train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed, "V_hat")
     for name, indices in (("training", train_idx), ("held-out", val_idx)):
         if not sum(len(rows[i]) for i in indices):
             raise ValueError(f"the {name} split (trajectories {list(map(int, indices))}) holds no step to fit V_hat on")

@@ -24,6 +24,7 @@ from sgd_jax.cli.args import add_dataclass_args, given_fields
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import known_task
 from sgd_jax.core.config import PRESETS
+from sgd_jax.core.values import finite_float
 from sgd_jax.pipeline.curves import BC_SHARED_A2C
 from sgd_jax.pipeline.learn import LearnConfig, learn
 from sgd_jax.train import all_tasks, task_config_class
@@ -44,7 +45,7 @@ def build_parser(task: str | None) -> ArgumentParser:
     p.add_argument("--budget", type=int, default=None, help="env steps per seed (default: the preset's)")
     p.add_argument("--seeds", type=int, default=1, help="seeds per method (one vmapped program)")
     p.add_argument("--eval-episodes", type=int, default=64, help="evaluation episodes a seed (BC and final)")
-    p.add_argument("--time-limit", type=float, default=0.0, help="seconds each RL run may train in this call")
+    p.add_argument("--time-limit", type=finite_float, default=0.0, help="seconds each RL run may train in this call")
     p.add_argument("--frame-stack", type=int, default=1, help="frames the policy sees, newest last (BC and RL alike)")
     p.add_argument(
         "--no-task-defaults",

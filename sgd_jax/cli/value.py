@@ -21,6 +21,7 @@ from sgd_jax.cli.args import add_dataclass_args, given_fields, seed
 from sgd_jax.cli.errors import ArgumentParser, prog, run_command
 from sgd_jax.cli.train import add_obs_flag, env_with_obs, known_task
 from sgd_jax.core.config import PRESETS
+from sgd_jax.core.values import finite_float
 from sgd_jax.train import all_tasks, task_config_class
 from sgd_jax.train.value import fit_value
 
@@ -37,7 +38,10 @@ def build_parser(task: str | None) -> ArgumentParser:
     parser.add_argument("--run-dir", required=True, help="run directory (value.json, value.msgpack, eval.json, ...)")
     parser.add_argument("--preset", default="default", choices=PRESETS, help="sizes of the network and the regression")
     parser.add_argument(
-        "--discount", type=float, default=None, help="gamma of the targets: the RL run's --a2c.discount (default 0.99)"
+        "--discount",
+        type=finite_float,
+        default=None,
+        help="gamma of the targets: the RL run's --a2c.discount (default 0.99)",
     )
     parser.add_argument("--seed", type=seed, default=0, help="PRNG seed (initialisation, held-out split, batches)")
     add_obs_flag(parser)

@@ -14,7 +14,7 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["value_parser"]
+__all__ = ["finite_float", "value_parser"]
 
 
 def _parse_bool(text: str) -> bool:
@@ -26,14 +26,15 @@ def _parse_bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
 
 
-def _parse_float(text: str) -> float:
+def finite_float(text: str) -> float:
+    """A float from text, refusing nan and inf (argparse.ArgumentTypeError): every float flag's parser."""
     value = float(text)
     if not math.isfinite(value):  # no config field means anything by nan or inf
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
 
 
-_SCALARS: dict[Any, Callable[[str], Any]] = {bool: _parse_bool, int: int, float: _parse_float, str: str}
+_SCALARS: dict[Any, Callable[[str], Any]] = {bool: _parse_bool, int: int, float: finite_float, str: str}
 
 
 def _tuple_parser(item: Callable[[str], Any]) -> Callable[[str], tuple]:

@@ -103,7 +103,7 @@ class LearnConfig:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.budget is not None and self.budget < 1:
             raise InputError(f"budget must be >= 1 env step per seed, got {self.budget}")
-        if self.time_limit < 0:
+        if not self.time_limit >= 0:  # nan too
             raise InputError(f"time_limit must be >= 0, got {self.time_limit}")
         shared = sorted(set(self.a2c) & set(curves.BC_SHARED_A2C))
         if shared:
@@ -170,6 +170,22 @@ def _check_set(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
         check_set(tset, run_cfg, env, obs_spec(env))
     except ValueError as e:
         raise InputError(f"{cfg.trajectories}: {e}") from None
+
+
+def _check_fit_splits(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
+    """The BC and V_hat stages' held-out splits (:func:`sgd_jax.agents.bc.check_splits`, with each stage's preset
+    and seed), checked here, before the run directory is written, rather than by the stages."""
+    from sgd_jax.agents.bc import BCConfig, check_splits
+    from sgd_jax.agents.value import ValueConfig
+
+    settings = cfg.stage_settings()
+    for kind, config, what in (("bc", BCConfig, "behaviour cloning"), ("value", ValueConfig, "V_hat")):
+        if kind in settings:
+            s = settings[kind]
+            try:
+                check_splits(tset, config.preset(s["preset"]).val_fraction, s["seed"], what)
+            except ValueError as e:
+                raise InputError(f"{cfg.trajectories}: {e}") from None
 
 
 def _check_subgoal_batch(cfg: LearnConfig, tset: data.TrajectorySet) -> None:
@@ -253,6 +269,7 @@ def learn(cfg: LearnConfig, run_dir: str | os.PathLike[str], *, resume: bool = F
         raise InputError(f"{cfg.trajectories}: its shortest trajectory has {int(min(tset.lengths))} states, fewer "
                          f"than n_goals = {cfg.n_goals}")  # fmt: skip
     _check_subgoal_batch(cfg, tset)
+    _check_fit_splits(cfg, tset)
     _check_run_dir(run_dir, cfg, resume)
     settings = cfg.stage_settings()
     n = len(settings) + len(cfg.methods)
