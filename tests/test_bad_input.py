@@ -109,6 +109,17 @@ def test_the_shared_reader_names_the_path_and_the_kind(tmp_path):
         read_msgpack(blob, "policy")
 
 
+def test_json_nested_too_deeply_is_named_not_a_recursion_error(tmp_path):
+    deep = "[" * 100_000 + "]" * 100_000
+    (tmp_path / "c.json").write_text(deep)
+    with pytest.raises(InputFileError, match=r"c.json: not a valid run config \(JSON nested too deeply"):
+        read_json(tmp_path / "c.json", "run config")
+    good = tj.save(synthetic.paths(synthetic.PathConfig(n_trajectories=2, mean_length=8, min_length=6)), tmp_path / "s")
+    (good / "meta.json").write_text(deep)
+    with pytest.raises(ValueError, match=r"meta.json: invalid JSON: maximum recursion depth"):
+        tj.load(good)
+
+
 def test_a_corrupt_run_config_is_named_on_resume_and_on_evaluate(tmp_path):
     run = tmp_path / "run"
     _run_counter(run)
@@ -126,6 +137,16 @@ def test_a_corrupt_run_config_is_named_on_resume_and_on_evaluate(tmp_path):
     (run / "config.json").write_text(json.dumps({"train": {"task": "point_mass", "no_such_field": 1}}))
     with pytest.raises(InputFileError, match=r"config.json: not a valid training-run config \(ValueError: unknown"):
         train.load_run_config(run)
+    good = dataclasses.asdict(train.make_config("point_mass", "dense", "tiny"))
+    cases = [("a2c", "entropy_coef", None, "float"), ("a2c", "num_envs", [1], "int"),
+             ("a2c", "learning_rate", "abc", "float"), (None, "seeds", True, "int")]  # fmt: skip
+    for section, name, bad, want in cases:  # a field of the wrong JSON type is named with its file
+        broken = json.loads(json.dumps(good))
+        (broken[section] if section else broken)[name] = bad
+        (run / "config.json").write_text(json.dumps({"train": broken}))
+        field = f"{'A2CConfig' if section else 'TrainConfig'}.{name}: expected {want}, got {bad!r}"
+        with pytest.raises(InputFileError, match=r"config.json: not a valid training-run config .*" + re.escape(field)):
+            evaluate.load_run(run)
     assert _snapshot(run) == {**before, "config.json": (run / "config.json").read_bytes()}  # nothing created
 
 

@@ -94,6 +94,8 @@ def read_json(path: str | os.PathLike[str], kind: str, *, want_object: bool = Tr
     except json.JSONDecodeError as exc:
         detail = f"JSON error at line {exc.lineno} column {exc.colno}: {exc.msg}"
         raise InputFileError(path, f"not a valid {kind} ({detail})") from None
+    except RecursionError:
+        raise InputFileError(path, f"not a valid {kind} (JSON nested too deeply to read)") from None
     if want_object and not isinstance(value, dict):
         raise InputFileError(path, f"not a valid {kind} (expected a JSON object, got {type(value).__name__})")
     return value

@@ -52,7 +52,7 @@ def _read_meta(w: Where) -> dict[str, Any]:
         raise w.error(META_FILE, "missing meta.json (not a trajectory set?)")
     try:
         meta = json.loads(path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # RecursionError: nested too deeply
         raise w.error(META_FILE, f"invalid JSON: {exc}") from None
     if not isinstance(meta, dict):
         raise w.error(META_FILE, f"invalid meta: expected a JSON object, got {type(meta).__name__}")

@@ -75,7 +75,7 @@ def open_minari(dataset_dir: str | os.PathLike[str]) -> tuple[Any, Path, dict[st
         raise TrajectoryFormatError(root, "not a Minari dataset: no data/metadata.json (nor metadata.json) in it")
     try:
         meta = json.loads((data / "metadata.json").read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # RecursionError: nested too deeply
         raise TrajectoryFormatError(data / "metadata.json", f"not valid JSON: {exc}") from None
     if not isinstance(meta, dict) or not {"observation_space", "action_space", "data_format"} <= meta.keys():
         raise TrajectoryFormatError(
