@@ -103,6 +103,7 @@ BAD_INPUTS = [
     ("experts", ["mpc", "--out", "{tmp}/m", "--replan-every", "50", "--horizon", "10"], "replan_every"),
     ("experts", ["mpc", "--out", "{tmp}/m", "--bogus", "1"], "--bogus"),
     ("experts", ["mpc", "--out", "{tmp}/m", "--preset", "tiny", "--seed", str(10**20)], "--seed"),
+    ("experts", ["mpc", "--out", "{tmp}/m", "--preset", "tiny", "--start-xy", "99,99"], "start_xy"),
     ("experts", ["train", "--task", "nope"], "nope"),
     ("experts", ["train", "--task", "point_mass", "--preset", "tiny", "--seeds", "0", "--run-dir", "{tmp}/r"], "seeds"),
     ("experts", ["export", "--run-dir", "{tmp}/missing", "--out", "{tmp}/p"], "missing"),

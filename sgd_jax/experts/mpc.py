@@ -35,6 +35,7 @@ from brax.envs.base import State
 
 import envs_mjx
 from envs_mjx.ball_maze import OBS_NAMES
+from envs_mjx.board import BOARD_RADIUS
 from sgd_jax.core.config import preset as config_preset
 from sgd_jax.core.jsonable import jsonable
 from sgd_jax.data import TrajectorySet
@@ -90,6 +91,11 @@ class MPCConfig:
             raise ValueError(f"discount must be in (0, 1], got {self.discount}")
         if self.terminal_weight < 0:
             raise ValueError(f"terminal_weight must be >= 0, got {self.terminal_weight}")
+        if self.start_xy is not None:
+            xy = tuple(self.start_xy)
+            if len(xy) != 2 or not all(math.isfinite(float(v)) for v in xy) or math.hypot(*xy) > BOARD_RADIUS:
+                raise ValueError(f"start_xy must be a board-frame position (x, y) within the board's {BOARD_RADIUS} m "
+                                 f"radius, got {self.start_xy}")  # fmt: skip
         keys = [k for k, _ in self.env_overrides]
         if "obs_type" in keys or "episode_length" in keys:
             raise ValueError("env_overrides must not set obs_type or episode_length (set max_steps)")
