@@ -268,8 +268,8 @@ def test_subgoal_flags_come_from_the_configs():
 
 def test_mpc_flags_come_from_its_config():
     parser = experts_cli.build_parser()
-    args = parser.parse_args(["mpc", "--out", "o", "--samples", "8", "--replan_every", "3", "--start-xy", "0.1,0.2"])
-    assert given_fields(args, experts_cli.mpc.MPCConfig) == {"samples": 8, "replan_every": 3, "start_xy": (0.1, 0.2)}
+    args = parser.parse_args(["mpc", "--out", "o", "--samples", "8", "--replan_every", "3", "--start-xy", "0.01,0.02"])
+    assert given_fields(args, experts_cli.mpc.MPCConfig) == {"samples": 8, "replan_every": 3, "start_xy": (0.01, 0.02)}
     assert experts_cli.mpc.preset("tiny", **given_fields(args, experts_cli.mpc.MPCConfig)).samples == 8
 
 
