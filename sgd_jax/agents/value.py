@@ -59,7 +59,7 @@ from sgd_jax import data, loop
 from sgd_jax.agents import fitting
 from sgd_jax.agents.a2c import RunningStats, init_stats, normalize, update_stats
 from sgd_jax.agents.a2c.networks import ACTIVATIONS, MLP, A3CTorso
-from sgd_jax.agents.bc import split_trajectories, value_targets
+from sgd_jax.agents.bc import check_splits, value_targets
 from sgd_jax.core.config import preset as lookup_preset
 from sgd_jax.core.conv import uses_space_to_depth
 from sgd_jax.core.keys import raw_key
@@ -237,10 +237,7 @@ def prepare(
     if not 0.0 <= discount <= 1.0:
         raise ValueError(f"the discount must be in [0, 1], got {discount}")
     rows, targets = trajectory_rows(tset, discount)
-    train_idx, val_idx = split_trajectories(tset.num_trajectories, cfg.val_fraction, seed, "V_hat")
-    for name, indices in (("training", train_idx), ("held-out", val_idx)):
-        if not sum(len(rows[i]) for i in indices):
-            raise ValueError(f"the {name} split (trajectories {list(map(int, indices))}) holds no step to fit V_hat on")
+    train_idx, val_idx = check_splits(tset, cfg.val_fraction, seed, "V_hat")  # BC's split and check (same rows)
 
     def split(indices: np.ndarray) -> ValueData:
         return ValueData(
